@@ -1,0 +1,40 @@
+cmake_minimum_required(VERSION 3.25)
+project(taihri VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(TAIHRI_NATIVE "Compile everything with -march=native (the default build runs on any CPU of its architecture)" OFF)
+option(TAIHRI_WERROR "Treat warnings in taihri's own code as errors (CI turns this on)" OFF)
+set(TAIHRI_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
+set(TAIHRI_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared reference folder (fixtures, tokenizer, specs)")
+set(TAIHRI_XSIMD_ROOT "$ENV{HOME}/.cache/taihri/xsimd13" CACHE PATH "Where scripts/setup.sh unpacked xsimd 13")
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+include(cmake/taihri.cmake)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(xsimd 13 REQUIRED PATHS "${TAIHRI_XSIMD_ROOT}/usr/share/cmake" NO_DEFAULT_PATH)
+taihri_find_opencv()
+
+enable_testing()
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_subdirectory(kernels)
+add_subdirectory(tokenizer)
+add_subdirectory(runtime)
+add_subdirectory(weights_tools)
+add_subdirectory(apps)
+add_subdirectory(bench)
+add_subdirectory(tests)

@@ -1,0 +1,50 @@
+# Shared build helpers: warnings, sanitizers, OpenCV without the all-modules package.
+
+set(TAIHRI_ARCH "${CMAKE_SYSTEM_PROCESSOR}")
+if(TAIHRI_ARCH MATCHES "^(x86_64|AMD64|amd64)$")
+  set(TAIHRI_ARCH_X86 ON)
+elseif(TAIHRI_ARCH MATCHES "^(aarch64|arm64|ARM64)$")
+  set(TAIHRI_ARCH_ARM64 ON)
+endif()
+
+set(TAIHRI_COMMON_FLAGS "")
+if(TAIHRI_NATIVE)
+  list(APPEND TAIHRI_COMMON_FLAGS -march=native)
+endif()
+if(TAIHRI_SANITIZE)
+  list(APPEND TAIHRI_COMMON_FLAGS -fsanitize=${TAIHRI_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${TAIHRI_SANITIZE})
+endif()
+add_compile_options(${TAIHRI_COMMON_FLAGS})
+
+# Warnings for taihri's own targets (not for third-party headers, which come in as SYSTEM).
+function(taihri_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
+  if(TAIHRI_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+# Debian ships OpenCVConfig.cmake only with the all-modules libopencv-dev, so find the three
+# modules we use directly and wrap them as imported targets.
+function(taihri_find_opencv)
+  find_path(TAIHRI_OPENCV_INCLUDE opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+  foreach(module core imgproc imgcodecs)
+    find_library(TAIHRI_OPENCV_${module} opencv_${module} REQUIRED)
+    add_library(taihri_opencv_${module} UNKNOWN IMPORTED GLOBAL)
+    set_target_properties(taihri_opencv_${module} PROPERTIES
+      IMPORTED_LOCATION "${TAIHRI_OPENCV_${module}}"
+      INTERFACE_INCLUDE_DIRECTORIES "${TAIHRI_OPENCV_INCLUDE}")
+  endforeach()
+  set_property(TARGET taihri_opencv_imgproc PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_core)
+  set_property(TARGET taihri_opencv_imgcodecs PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_imgproc)
+endfunction()
+
+# One library per folder from the sources in it; subfolders are included, ISA-specific kernel files
+# are filtered by the kernels folder itself.
+function(taihri_library target dir)
+  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${dir}/*.cpp)
+  add_library(${target} STATIC ${sources})
+  target_include_directories(${target} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include)
+  taihri_warnings(${target})
+endfunction()

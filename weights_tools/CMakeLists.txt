@@ -1,0 +1,2 @@
+taihri_library(taihri_weights_tools ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(taihri_weights_tools PUBLIC taihri_runtime PRIVATE nlohmann_json::nlohmann_json)

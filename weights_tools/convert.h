@@ -1,0 +1,35 @@
+// Hugging Face Qwen3-VL checkpoint folder -> .taihri model file.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "runtime/model_file.h"
+
+namespace taihri {
+
+struct ConvertOptions {
+  DType weights = DType::F32;  // storage type of matrices: F32 or BF16 (quantized types later)
+  // Called after each tensor with (done, total) tensor counts, for a progress bar.
+  std::function<void(size_t, size_t)> progress;
+};
+
+struct ConvertSummary {
+  size_t tensors = 0;
+  uint64_t bytes = 0;
+  double seconds = 0;
+};
+
+// Streams the checkpoint in `hf_dir` into `out_path` tensor by tensor (bounded memory).
+// Throws taihri::Error on unsupported architectures, missing/unexpected tensors, shape
+// mismatches with the config or unreadable files.
+ConvertSummary convert_hf_to_file(const std::string& hf_dir, const std::string& out_path,
+                                  const ConvertOptions& options);
+
+// The same conversion into memory (verify-fixture, tests).
+ModelFile convert_hf_in_memory(const std::string& hf_dir, const ConvertOptions& options);
+
+}  // namespace taihri
