@@ -1,0 +1,44 @@
+// f32 building blocks of the forward pass. Row-major buffers; shapes are written next to each
+// argument. Each function has a scalar `_generic` definition (kernels/ops_generic.cpp); SIMD
+// variants are chosen by the kernel dispatcher without changing these signatures.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace taihri::kernels {
+
+// bf16 <-> f32 (bf16 is the upper half of an f32; rounding to nearest even on the way down).
+float bf16_to_f32(uint16_t v);
+uint16_t f32_to_bf16(float v);
+float f16_to_f32(uint16_t v);
+uint16_t f32_to_f16(float v);
+
+// y[M, N] = x[M, K] · w[N, K]^T (+ bias[N] when non-null). w is stored as in PyTorch Linear.
+void matmul_f32(const float* x, const float* w, const float* bias, float* y, int64_t M, int64_t N,
+                int64_t K);
+// Same with bf16 weights w[N, K].
+void matmul_bf16w(const float* x, const uint16_t* w, const float* bias, float* y, int64_t M,
+                  int64_t N, int64_t K);
+
+// RMSNorm over rows: y[r, :] = x[r, :] / sqrt(mean(x^2) + eps) * weight[:]; in-place allowed.
+void rmsnorm(const float* x, const float* weight, float* y, int64_t rows, int64_t dim, float eps);
+// LayerNorm over rows with weight and bias; in-place allowed.
+void layernorm(const float* x, const float* weight, const float* bias, float* y, int64_t rows,
+               int64_t dim, float eps);
+// Softmax of one row, in place.
+void softmax(float* x, int64_t n);
+// Elementwise activations, in place over n values.
+void gelu_tanh(float* x, int64_t n);
+void gelu_erf(float* x, int64_t n);
+void silu(float* x, int64_t n);
+// out[i] = silu(gate[i]) * up[i].
+void silu_mul(const float* gate, const float* up, float* out, int64_t n);
+// y[i] += x[i].
+void add_inplace(float* y, const float* x, int64_t n);
+
+// Rotate-half rotary embedding of one head vector x[head_dim] in place:
+// x' = x * cos + rotate_half(x) * sin, cos/sin[head_dim] (already duplicated over both halves).
+void rope_rotate_half(float* x, const float* cos, const float* sin, int64_t head_dim);
+
+}  // namespace taihri::kernels
