@@ -41,4 +41,15 @@ void add_inplace(float* y, const float* x, int64_t n);
 // x' = x * cos + rotate_half(x) * sin, cos/sin[head_dim] (already duplicated over both halves).
 void rope_rotate_half(float* x, const float* cos, const float* sin, int64_t head_dim);
 
+// Scaled dot-product attention of one head with bounded memory: keys are visited in tiles with
+// an online (running max / running sum) softmax, so no [n_q, n_k] score matrix is formed.
+// q[n_q, head_dim] (row i at q + i * q_stride), k, v[n_k, head_dim] (row j at k/v + j * kv_stride),
+// out[n_q, head_dim] (row i at out + i * out_stride):
+//   out[i] = sum_j softmax_j(scale * q[i]·k[j]) v[j].
+// causal: query i sits at absolute position q_pos0 + i and sees only keys j <= q_pos0 + i
+// (keys are positions 0..n_k-1); otherwise every key is visible.
+void attention_f32(const float* q, int64_t q_stride, const float* k, const float* v,
+                   int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
+                   int64_t head_dim, float scale, bool causal, int64_t q_pos0);
+
 }  // namespace taihri::kernels
