@@ -24,7 +24,7 @@ include(cmake/taihri.cmake)
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
-find_package(xsimd 13 REQUIRED PATHS "${TAIHRI_XSIMD_ROOT}/usr/share/cmake" NO_DEFAULT_PATH)
+taihri_find_xsimd()
 taihri_find_opencv()
 
 enable_testing()

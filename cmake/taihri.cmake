@@ -48,3 +48,18 @@ function(taihri_library target dir)
   target_include_directories(${target} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include)
   taihri_warnings(${target})
 endfunction()
+
+# xsimd 13 is header-only; Debian's package config drags in xtl for std::complex support we do
+# not use, so wrap the headers directly and check the version.
+function(taihri_find_xsimd)
+  find_path(TAIHRI_XSIMD_INCLUDE xsimd/xsimd.hpp PATHS "${TAIHRI_XSIMD_ROOT}/usr/include" NO_DEFAULT_PATH)
+  if(NOT TAIHRI_XSIMD_INCLUDE)
+    message(FATAL_ERROR "xsimd 13 not found under ${TAIHRI_XSIMD_ROOT}; run scripts/setup.sh")
+  endif()
+  file(STRINGS "${TAIHRI_XSIMD_INCLUDE}/xsimd/config/xsimd_config.hpp" major REGEX "define XSIMD_VERSION_MAJOR")
+  if(NOT major MATCHES "XSIMD_VERSION_MAJOR 13")
+    message(FATAL_ERROR "xsimd under ${TAIHRI_XSIMD_ROOT} is not version 13 (${major})")
+  endif()
+  add_library(xsimd INTERFACE IMPORTED GLOBAL)
+  set_target_properties(xsimd PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${TAIHRI_XSIMD_INCLUDE}")
+endfunction()
