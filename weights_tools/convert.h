@@ -13,6 +13,9 @@ namespace taihri {
 
 struct ConvertOptions {
   DType weights = DType::F32;  // storage type of matrices: F32 or BF16 (quantized types later)
+  // tokenizer.json to embed; empty: the folder's own, else `fallback_tokenizer`.
+  std::string tokenizer;
+  std::string fallback_tokenizer;
   // Called after each tensor with (done, total) tensor counts, for a progress bar.
   std::function<void(size_t, size_t)> progress;
 };
@@ -21,6 +24,7 @@ struct ConvertSummary {
   size_t tensors = 0;
   uint64_t bytes = 0;
   double seconds = 0;
+  std::vector<std::string> notes;  // things the user should know (fallback tokenizer, ignored tensors)
 };
 
 // Streams the checkpoint in `hf_dir` into `out_path` tensor by tensor (bounded memory).
@@ -30,6 +34,11 @@ ConvertSummary convert_hf_to_file(const std::string& hf_dir, const std::string& 
                                   const ConvertOptions& options);
 
 // The same conversion into memory (verify-fixture, tests).
-ModelFile convert_hf_in_memory(const std::string& hf_dir, const ConvertOptions& options);
+ModelFile convert_hf_in_memory(const std::string& hf_dir, const ConvertOptions& options,
+                               ConvertSummary* summary = nullptr);
+
+// The Hugging Face name of a tensor in the names this runtime uses: legacy `visual.*` and
+// `model.layers.*` spellings map to `model.visual.*` and `model.language_model.*`.
+std::string normalize_tensor_name(const std::string& name);
 
 }  // namespace taihri
