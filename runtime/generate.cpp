@@ -1,0 +1,55 @@
+#include "runtime/generate.h"
+
+#include <algorithm>
+#include <string>
+#include <unordered_set>
+
+#include "taihri/error.h"
+
+namespace taihri {
+
+void apply_repetition_penalty(std::span<float> scores, std::span<const int64_t> history,
+                              float penalty) {
+  std::unordered_set<int64_t> seen;
+  for (int64_t id : history) {
+    if (id < 0 || id >= int64_t(scores.size())) {
+      throw Error("token id " + std::to_string(id) + " is outside the " +
+                  std::to_string(scores.size()) + " scores");
+    }
+    if (!seen.insert(id).second) continue;
+    float& s = scores[size_t(id)];
+    s = s < 0.0f ? s * penalty : s / penalty;
+  }
+}
+
+int64_t argmax(std::span<const float> scores) {
+  if (scores.empty()) throw Error("argmax of an empty score row");
+  return int64_t(std::max_element(scores.begin(), scores.end()) - scores.begin());
+}
+
+Generation generate_greedy(TextSession& session, std::span<const int64_t> prompt_ids,
+                           std::vector<float> logits, const GenerateOptions& options) {
+  if (int64_t(logits.size()) != session.vocab_size()) {
+    throw Error("generate_greedy needs one row of " + std::to_string(session.vocab_size()) +
+                " logits");
+  }
+  if (options.repetition_penalty <= 0.0) throw Error("repetition_penalty must be positive");
+  const float penalty = float(options.repetition_penalty);
+  std::vector<int64_t> history(prompt_ids.begin(), prompt_ids.end());
+  Generation result;
+  for (int64_t step = 0; step < options.max_new_tokens; ++step) {
+    if (penalty != 1.0f) apply_repetition_penalty(logits, history, penalty);
+    const int64_t token = argmax(logits);
+    result.tokens.push_back(token);
+    history.push_back(token);
+    if (std::find(options.stop_ids.begin(), options.stop_ids.end(), token) !=
+        options.stop_ids.end()) {
+      result.stopped = true;
+      break;
+    }
+    if (step + 1 < options.max_new_tokens) logits = session.decode_step(token);
+  }
+  return result;
+}
+
+}  // namespace taihri

@@ -1,0 +1,308 @@
+// Mirrors transformers' modeling_qwen3_vl.py (Qwen3VLModel.get_rope_index, Qwen3VLTextModel and
+// its submodules, Qwen3VLForConditionalGeneration.lm_head) in f32.
+#include "runtime/text.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "kernels/ops.h"
+#include "taihri/error.h"
+
+namespace taihri {
+
+RopeIndex get_rope_index(std::span<const int64_t> ids, std::span<const PatchGrid> image_grids,
+                         int64_t merge, int64_t image_token_id) {
+  const int64_t length = int64_t(ids.size());
+  RopeIndex rope;
+  rope.length = length;
+  rope.positions.assign(size_t(3 * length), 0);  // [3, length]
+  auto set = [&](int64_t i, int64_t t, int64_t h, int64_t w) {
+    rope.positions[size_t(i)] = t;
+    rope.positions[size_t(length + i)] = h;
+    rope.positions[size_t(2 * length + i)] = w;
+  };
+  int64_t st = 0;        // next unplaced token
+  int64_t next_pos = 0;  // max position so far + 1
+  for (size_t image = 0; image < image_grids.size(); ++image) {
+    const PatchGrid& g = image_grids[image];
+    auto pad = std::find(ids.begin() + st, ids.end(), image_token_id);
+    if (pad == ids.end()) {
+      throw Error("prompt has fewer <|image_pad|> runs than the " +
+                  std::to_string(image_grids.size()) + " images given");
+    }
+    const int64_t ed = int64_t(pad - ids.begin());
+    for (int64_t k = 0; k < ed - st; ++k) set(st + k, next_pos + k, next_pos + k, next_pos + k);
+    const int64_t base = next_pos + (ed - st);
+    const int64_t gh = g.h / merge, gw = g.w / merge;
+    const int64_t count = g.t * gh * gw;
+    if (ed + count > length ||
+        std::any_of(ids.begin() + ed, ids.begin() + ed + count,
+                    [&](int64_t id) { return id != image_token_id; })) {
+      throw Error("image " + std::to_string(image) + " needs " + std::to_string(count) +
+                  " consecutive <|image_pad|> tokens in the prompt");
+    }
+    int64_t i = ed;
+    for (int64_t t = 0; t < g.t; ++t) {
+      for (int64_t a = 0; a < gh; ++a) {
+        for (int64_t b = 0; b < gw; ++b) set(i++, base + t, base + a, base + b);
+      }
+    }
+    next_pos = base + std::max({g.t, gh, gw});
+    st = ed + count;
+  }
+  if (std::find(ids.begin() + st, ids.end(), image_token_id) != ids.end()) {
+    throw Error("prompt has more <|image_pad|> tokens than the images given");
+  }
+  for (int64_t k = 0; st + k < length; ++k) set(st + k, next_pos + k, next_pos + k, next_pos + k);
+  const int64_t max_pos =
+      length ? *std::max_element(rope.positions.begin(), rope.positions.end()) : -1;
+  rope.rope_delta = max_pos + 1 - length;
+  return rope;
+}
+
+void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t head_dim,
+                   double rope_theta, std::span<const int64_t> mrope_section, float* cos,
+                   float* sin) {
+  const int64_t half = head_dim / 2;
+  int64_t section_sum = 0;
+  for (int64_t s : mrope_section) section_sum += s;
+  if (mrope_section.size() != 3 || section_sum != half) {
+    throw Error("mrope_section must have 3 entries summing to head_dim / 2 = " +
+                std::to_string(half));
+  }
+  if (int64_t(positions.size()) != 3 * length) {
+    throw Error("MRoPE positions must be [3, " + std::to_string(length) + "]");
+  }
+  // Qwen3VLTextRotaryEmbedding: inv_freq_j = 1 / theta^(2j / head_dim) in f32.
+  std::vector<float> inv_freq(static_cast<size_t>(half));
+  for (int64_t j = 0; j < half; ++j) {
+    const float exponent = float(2 * j) / float(head_dim);
+    inv_freq[size_t(j)] = 1.0f / float(std::pow(rope_theta, double(exponent)));
+  }
+  for (int64_t i = 0; i < length; ++i) {
+    for (int64_t j = 0; j < half; ++j) {
+      // apply_interleaved_mrope: T everywhere, H / W overwrite slices (1 / 2, 3 * section, 3).
+      int64_t axis = 0;
+      if (j % 3 == 1 && j < 3 * mrope_section[1]) axis = 1;
+      if (j % 3 == 2 && j < 3 * mrope_section[2]) axis = 2;
+      const float angle = float(positions[size_t(axis * length + i)]) * inv_freq[size_t(j)];
+      const float c = std::cos(angle), s = std::sin(angle);
+      cos[i * head_dim + j] = cos[i * head_dim + half + j] = c;
+      sin[i * head_dim + j] = sin[i * head_dim + half + j] = s;
+    }
+  }
+}
+
+TextSession::TextSession(const Weights& weights)
+    : weights_(weights), config_(weights.config().text), tokens_(weights.config().tokens) {
+  const TextConfig& c = config_;
+  if (c.num_attention_heads <= 0 || c.num_key_value_heads <= 0 ||
+      c.num_attention_heads % c.num_key_value_heads || c.head_dim <= 0 || c.head_dim % 2) {
+    throw Error("text attention heads " + std::to_string(c.num_attention_heads) + " / kv heads " +
+                std::to_string(c.num_key_value_heads) + " / head_dim " +
+                std::to_string(c.head_dim) + " are inconsistent");
+  }
+  if (c.hidden_act != "silu") throw Error("unsupported text hidden_act '" + c.hidden_act + "'");
+  const int64_t d = c.hidden_size;
+  vocab_ = c.vocab_size;
+  q_dim_ = c.num_attention_heads * c.head_dim;
+  kv_dim_ = c.num_key_value_heads * c.head_dim;
+  embed_tokens_ = weights_.get("model.language_model.embed_tokens.weight", {vocab_, d}).data;
+  if (weights_.find("lm_head.weight")) {
+    lm_head_ = weights_.get("lm_head.weight", {vocab_, d}).data;
+  } else if (c.tie_word_embeddings) {
+    lm_head_ = embed_tokens_;
+  } else {
+    throw Error("lm_head.weight is missing and tie_word_embeddings is false");
+  }
+  final_norm_ = weights_.get("model.language_model.norm.weight", {d}).data;
+  if (c.attention_bias) {
+    throw Error("attention_bias=true is not supported by the Qwen3-VL reference path");
+  }
+  for (int64_t i = 0; i < c.num_hidden_layers; ++i) {
+    const std::string p = "model.language_model.layers." + std::to_string(i);
+    Layer l;
+    l.input_norm = weights_.get(p + ".input_layernorm.weight", {d}).data;
+    l.q_proj = weights_.get(p + ".self_attn.q_proj.weight", {q_dim_, d}).data;
+    l.k_proj = weights_.get(p + ".self_attn.k_proj.weight", {kv_dim_, d}).data;
+    l.v_proj = weights_.get(p + ".self_attn.v_proj.weight", {kv_dim_, d}).data;
+    l.o_proj = weights_.get(p + ".self_attn.o_proj.weight", {d, q_dim_}).data;
+    l.q_norm = weights_.get(p + ".self_attn.q_norm.weight", {c.head_dim}).data;
+    l.k_norm = weights_.get(p + ".self_attn.k_norm.weight", {c.head_dim}).data;
+    l.post_norm = weights_.get(p + ".post_attention_layernorm.weight", {d}).data;
+    l.gate_proj = weights_.get(p + ".mlp.gate_proj.weight", {c.intermediate_size, d}).data;
+    l.up_proj = weights_.get(p + ".mlp.up_proj.weight", {c.intermediate_size, d}).data;
+    l.down_proj = weights_.get(p + ".mlp.down_proj.weight", {d, c.intermediate_size}).data;
+    layers_.push_back(l);
+  }
+  k_cache_.resize(layers_.size());
+  v_cache_.resize(layers_.size());
+}
+
+void TextSession::truncate(int64_t length) {
+  if (length < 0 || length > cache_len_) {
+    throw Error("cannot truncate a KV cache of " + std::to_string(cache_len_) + " tokens to " +
+                std::to_string(length));
+  }
+  for (size_t l = 0; l < layers_.size(); ++l) {
+    k_cache_[l].resize(size_t(length * kv_dim_));
+    v_cache_[l].resize(size_t(length * kv_dim_));
+  }
+  cache_len_ = length;
+}
+
+std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const VisionFeatures* image,
+                                        const RopeIndex& rope, int64_t logit_rows,
+                                        TextTrace* trace) {
+  const int64_t n = int64_t(ids.size());
+  const int64_t d = config_.hidden_size;
+  if (n == 0) throw Error("prefill needs at least one token");
+  if (rope.length != n || int64_t(rope.positions.size()) != 3 * n) {
+    throw Error("prefill positions do not cover the " + std::to_string(n) + " tokens");
+  }
+  if (logit_rows < 1 || logit_rows > n) {
+    throw Error("prefill logit_rows must be within 1.." + std::to_string(n));
+  }
+  // Qwen3VLModel.forward: embed_tokens, then masked_scatter of the image embeds at the pads.
+  std::vector<float> hidden(size_t(n * d));  // [n, hidden]
+  std::vector<int64_t> image_rows;
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t id = ids[size_t(i)];
+    if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
+    std::copy_n(embed_tokens_ + id * d, d, hidden.data() + i * d);
+    if (id == tokens_.image_token_id) image_rows.push_back(i);
+  }
+  const int64_t image_tokens = image ? image->tokens : 0;
+  if (int64_t(image_rows.size()) != image_tokens) {
+    throw Error("Image features and image tokens do not match: " +
+                std::to_string(image_rows.size()) + " <|image_pad|> tokens, " +
+                std::to_string(image_tokens) + " image embeddings");
+  }
+  if (image && image_tokens) {
+    if (image->width != d) {
+      throw Error("image embeddings are " + std::to_string(image->width) +
+                  " wide, the text hidden size is " + std::to_string(d));
+    }
+    if (image->deepstack.size() > layers_.size()) {
+      throw Error("more DeepStack features than text layers");
+    }
+    for (size_t k = 0; k < image_rows.size(); ++k) {
+      std::copy_n(image->image_embeds.data() + k * d, d, hidden.data() + image_rows[k] * d);
+    }
+  }
+  if (trace) trace->inputs_embeds = hidden;
+  rope_delta_ = rope.rope_delta;
+  return forward(hidden, n, rope.positions, image_rows, image, logit_rows, trace);
+}
+
+std::vector<float> TextSession::decode_step(int64_t id) {
+  const int64_t d = config_.hidden_size;
+  if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
+  std::vector<float> hidden(embed_tokens_ + id * d, embed_tokens_ + (id + 1) * d);  // [1, hidden]
+  // Qwen3VLModel.forward (cached step): position = cache_position + rope_deltas on all axes.
+  const int64_t pos = cache_len_ + rope_delta_;
+  const std::vector<int64_t> positions = {pos, pos, pos};
+  return forward(hidden, 1, positions, {}, nullptr, 1, nullptr);
+}
+
+void TextSession::attention(const Layer& layer, int64_t index, const float* normed, int64_t n,
+                            const float* cos, const float* sin, float* out) {
+  const int64_t d = config_.hidden_size;
+  const int64_t hd = config_.head_dim;
+  const int64_t heads = config_.num_attention_heads;
+  const int64_t kv_heads = config_.num_key_value_heads;
+  const float eps = float(config_.rms_norm_eps);
+  // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
+  std::vector<float> q(size_t(n * q_dim_));  // [n, heads * head_dim]
+  kernels::matmul_f32(normed, layer.q_proj, nullptr, q.data(), n, q_dim_, d);
+  kernels::rmsnorm(q.data(), layer.q_norm, q.data(), n * heads, hd, eps);
+  std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
+  std::vector<float>& v_cache = v_cache_[size_t(index)];
+  const int64_t past = cache_len_;
+  k_cache.resize(size_t((past + n) * kv_dim_));
+  v_cache.resize(size_t((past + n) * kv_dim_));
+  float* k = k_cache.data() + past * kv_dim_;  // [n, kv_heads * head_dim]
+  float* v = v_cache.data() + past * kv_dim_;
+  kernels::matmul_f32(normed, layer.k_proj, nullptr, k, n, kv_dim_, d);
+  kernels::matmul_f32(normed, layer.v_proj, nullptr, v, n, kv_dim_, d);
+  kernels::rmsnorm(k, layer.k_norm, k, n * kv_heads, hd, eps);
+  // apply_rotary_pos_emb.
+  for (int64_t i = 0; i < n; ++i) {
+    for (int64_t h = 0; h < heads; ++h) {
+      kernels::rope_rotate_half(q.data() + i * q_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+    }
+    for (int64_t h = 0; h < kv_heads; ++h) {
+      kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+    }
+  }
+  // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
+  std::vector<float> attn(size_t(n * q_dim_));  // [n, heads * head_dim]
+  const float scale = float(std::pow(double(hd), -0.5));
+  const int64_t group = heads / kv_heads;
+  for (int64_t h = 0; h < heads; ++h) {
+    const int64_t g = h / group;
+    kernels::attention_f32(q.data() + h * hd, q_dim_, k_cache.data() + g * hd,
+                           v_cache.data() + g * hd, kv_dim_, attn.data() + h * hd, q_dim_, n,
+                           past + n, hd, scale, true, past);
+  }
+  kernels::matmul_f32(attn.data(), layer.o_proj, nullptr, out, n, d, q_dim_);
+}
+
+std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
+                                        std::span<const int64_t> positions,
+                                        const std::vector<int64_t>& image_rows,
+                                        const VisionFeatures* image, int64_t logit_rows,
+                                        TextTrace* trace) {
+  const int64_t d = config_.hidden_size;
+  const int64_t hd = config_.head_dim;
+  const int64_t inter = config_.intermediate_size;
+  const float eps = float(config_.rms_norm_eps);
+  std::vector<float> cos(size_t(n * hd)), sin(size_t(n * hd));  // [n, head_dim]
+  mrope_cos_sin(positions, n, hd, config_.rope_theta, config_.mrope_section, cos.data(),
+                sin.data());
+  if (trace) {
+    trace->rope_cos = cos;
+    trace->rope_sin = sin;
+    trace->layer_out.clear();
+    trace->layer_after_deepstack.clear();
+  }
+  std::vector<float> normed(size_t(n * d));    // [n, hidden]
+  std::vector<float> branch(size_t(n * d));    // [n, hidden]
+  std::vector<float> gate(size_t(n * inter));  // [n, intermediate]
+  std::vector<float> up(size_t(n * inter));    // [n, intermediate]
+  for (size_t l = 0; l < layers_.size(); ++l) {
+    const Layer& layer = layers_[l];
+    // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
+    kernels::rmsnorm(hidden.data(), layer.input_norm, normed.data(), n, d, eps);
+    attention(layer, int64_t(l), normed.data(), n, cos.data(), sin.data(), branch.data());
+    kernels::add_inplace(hidden.data(), branch.data(), n * d);
+    kernels::rmsnorm(hidden.data(), layer.post_norm, normed.data(), n, d, eps);
+    kernels::matmul_f32(normed.data(), layer.gate_proj, nullptr, gate.data(), n, inter, d);
+    kernels::matmul_f32(normed.data(), layer.up_proj, nullptr, up.data(), n, inter, d);
+    kernels::silu_mul(gate.data(), up.data(), gate.data(), n * inter);
+    kernels::matmul_f32(gate.data(), layer.down_proj, nullptr, branch.data(), n, d, inter);
+    kernels::add_inplace(hidden.data(), branch.data(), n * d);
+    if (trace) trace->layer_out.push_back(hidden);
+    // Qwen3VLTextModel._deepstack_process: feature l added at the image positions after layer l.
+    if (image && l < image->deepstack.size()) {
+      const std::vector<float>& feature = image->deepstack[l];  // [image tokens, hidden]
+      for (size_t k = 0; k < image_rows.size(); ++k) {
+        kernels::add_inplace(hidden.data() + image_rows[k] * d, feature.data() + k * d, d);
+      }
+      if (trace) trace->layer_after_deepstack.push_back(hidden);
+    }
+  }
+  cache_len_ += n;
+  // Final norm, then lm_head over the rows whose logits are wanted.
+  const int64_t first = trace ? 0 : n - logit_rows;
+  kernels::rmsnorm(hidden.data() + first * d, final_norm_, normed.data() + first * d, n - first,
+                   d, eps);
+  if (trace) trace->final_hidden = normed;
+  std::vector<float> logits(size_t(logit_rows * vocab_));  // [logit_rows, vocab]
+  kernels::matmul_f32(normed.data() + (n - logit_rows) * d, lm_head_, nullptr, logits.data(),
+                      logit_rows, vocab_, d);
+  return logits;
+}
+
+}  // namespace taihri

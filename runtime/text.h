@@ -1,0 +1,110 @@
+// The Qwen3-VL text decoder (Qwen3VLTextModel + lm_head), f32 reference path with a KV cache:
+// prefill runs a prompt (with image features scattered at the <|image_pad|> positions and the
+// DeepStack features added after the first layers), decode_step runs one token.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "runtime/model_config.h"
+#include "runtime/vision.h"
+#include "runtime/weights.h"
+
+namespace taihri {
+
+// 3-D MRoPE positions of a sequence and the delta that continues them during decoding.
+struct RopeIndex {
+  int64_t length = 0;
+  std::vector<int64_t> positions;  // [3, length], rows t, h, w
+  int64_t rope_delta = 0;          // decode position = absolute token index + rope_delta
+};
+
+// Qwen3VLModel.get_rope_index for one sequence: text tokens count up on all three axes; the
+// tokens of image i (its run of image_token_id, grid `image_grids[i]` merged by `merge`) get
+// (s, s + row, s + col); text after an image resumes at the maximum + 1. Throws taihri::Error
+// when the image-pad runs do not match the grids.
+RopeIndex get_rope_index(std::span<const int64_t> ids, std::span<const PatchGrid> image_grids,
+                         int64_t merge, int64_t image_token_id);
+
+// Qwen3VLTextRotaryEmbedding with apply_interleaved_mrope: cos/sin[length, head_dim] of
+// emb = cat(freqs, freqs), where frequency j takes its position from axis H when j % 3 == 1 and
+// j < 3 * mrope_section[1], from W when j % 3 == 2 and j < 3 * mrope_section[2], else from T.
+// `positions` is [3, length].
+void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t head_dim,
+                   double rope_theta, std::span<const int64_t> mrope_section, float* cos,
+                   float* sin);
+
+// Intermediate tensors of one prefill, for verify-fixture and tests.
+struct TextTrace {
+  std::vector<float> inputs_embeds;                      // [L, hidden]
+  std::vector<float> rope_cos, rope_sin;                 // [L, head_dim]
+  std::vector<std::vector<float>> layer_out;             // [layers][L, hidden], before DeepStack
+  std::vector<std::vector<float>> layer_after_deepstack;  // [deepstack][L, hidden]
+  std::vector<float> final_hidden;                       // [L, hidden]
+};
+
+class TextSession {
+ public:
+  // Resolves and shape-checks every text tensor; `weights` must outlive the session.
+  explicit TextSession(const Weights& weights);
+
+  // Runs `ids` at the end of the cache. `image` (may be null when no id is an image pad)
+  // supplies one embedding row per image_token_id, in order, and its DeepStack features.
+  // `rope` holds the positions of these ids ([3, ids.size()]) and the delta kept for
+  // decode_step. Returns the logits of the last `logit_rows` ids, [logit_rows, vocab].
+  std::vector<float> prefill(std::span<const int64_t> ids, const VisionFeatures* image,
+                             const RopeIndex& rope, int64_t logit_rows = 1,
+                             TextTrace* trace = nullptr);
+
+  // One token at cache index cache_len(), position cache_len() + rope_delta on all three axes.
+  // Returns [vocab] logits.
+  std::vector<float> decode_step(int64_t id);
+
+  int64_t cache_len() const { return cache_len_; }
+  int64_t rope_delta() const { return rope_delta_; }
+  int64_t vocab_size() const { return vocab_; }
+  // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
+  void truncate(int64_t length);
+
+ private:
+  struct Layer {
+    const float* input_norm = nullptr;  // [hidden]
+    const float* q_proj = nullptr;      // [heads * head_dim, hidden]
+    const float* k_proj = nullptr;      // [kv_heads * head_dim, hidden]
+    const float* v_proj = nullptr;      // [kv_heads * head_dim, hidden]
+    const float* o_proj = nullptr;      // [hidden, heads * head_dim]
+    const float* q_norm = nullptr;      // [head_dim]
+    const float* k_norm = nullptr;      // [head_dim]
+    const float* post_norm = nullptr;   // [hidden]
+    const float* gate_proj = nullptr;   // [intermediate, hidden]
+    const float* up_proj = nullptr;     // [intermediate, hidden]
+    const float* down_proj = nullptr;   // [hidden, intermediate]
+  };
+
+  // Runs n tokens whose embeddings are in `hidden` ([n, hidden], overwritten) at positions
+  // [3, n]; adds deepstack[l] rows at `image_rows` after layer l. Returns [logit_rows, vocab].
+  std::vector<float> forward(std::vector<float>& hidden, int64_t n,
+                             std::span<const int64_t> positions,
+                             const std::vector<int64_t>& image_rows, const VisionFeatures* image,
+                             int64_t logit_rows, TextTrace* trace);
+  void attention(const Layer& layer, int64_t index, const float* normed, int64_t n,
+                 const float* cos, const float* sin, float* out);
+
+  const Weights& weights_;
+  TextConfig config_;
+  SpecialTokens tokens_;
+  int64_t vocab_ = 0;
+  int64_t q_dim_ = 0;   // heads * head_dim
+  int64_t kv_dim_ = 0;  // kv_heads * head_dim
+  const float* embed_tokens_ = nullptr;  // [vocab, hidden]
+  const float* lm_head_ = nullptr;       // [vocab, hidden]; embed_tokens when tied
+  const float* final_norm_ = nullptr;    // [hidden]
+  std::vector<Layer> layers_;
+  // KV cache per layer: [cache_len, kv_heads * head_dim], k after q/k-norm and rotation.
+  std::vector<std::vector<float>> k_cache_, v_cache_;
+  int64_t cache_len_ = 0;
+  int64_t rope_delta_ = 0;
+};
+
+}  // namespace taihri

@@ -1,0 +1,326 @@
+// Mirrors transformers' modeling_qwen3_vl.py (Qwen3VLVisionModel and its submodules) in f32.
+#include "runtime/vision.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "kernels/ops.h"
+#include "taihri/error.h"
+
+namespace taihri {
+
+namespace {
+
+// torch.linspace(start, end, steps)[i] on CPU in float32: the first half counts up from start,
+// the second half down from end, so both endpoints are exact.
+float torch_linspace(float start, float end, int64_t steps, int64_t i) {
+  if (steps == 1) return start;
+  const float step = (end - start) / float(steps - 1);
+  return i < steps / 2 ? start + step * float(i) : end - step * float(steps - 1 - i);
+}
+
+// Patch index of raster (row, col) of frame `frame` in merge-block order (t, bh, bw, mh, mw).
+int64_t merge_order_index(const PatchGrid& g, int64_t merge, int64_t frame, int64_t row,
+                          int64_t col) {
+  const int64_t block = (row / merge) * (g.w / merge) + col / merge;
+  return ((frame * (g.h / merge) * (g.w / merge) + block) * merge + row % merge) * merge +
+         col % merge;
+}
+
+void check_grid(const PatchGrid& g, int64_t merge) {
+  if (g.t < 1 || g.h < 1 || g.w < 1 || g.h % merge || g.w % merge) {
+    throw Error("image grid (t=" + std::to_string(g.t) + ", h=" + std::to_string(g.h) + ", w=" +
+                std::to_string(g.w) + ") is not a positive multiple of the merge size " +
+                std::to_string(merge));
+  }
+}
+
+}  // namespace
+
+std::vector<float> interpolate_pos_embed(const float* table, int64_t side, int64_t dim,
+                                         const PatchGrid& grid, int64_t merge) {
+  check_grid(grid, merge);
+  std::vector<float> out(size_t(grid.patches() * dim));  // [t * h * w, dim], merge order
+  const float last = float(side - 1);
+  for (int64_t r = 0; r < grid.h; ++r) {
+    const float u = torch_linspace(0.0f, last, grid.h, r);
+    const int64_t i0 = int64_t(u);
+    const int64_t i1 = std::min(i0 + 1, side - 1);
+    const float dh = u - float(i0);
+    for (int64_t c = 0; c < grid.w; ++c) {
+      const float v = torch_linspace(0.0f, last, grid.w, c);
+      const int64_t j0 = int64_t(v);
+      const int64_t j1 = std::min(j0 + 1, side - 1);
+      const float dw = v - float(j0);
+      const float w00 = (1.0f - dh) * (1.0f - dw);
+      const float w01 = (1.0f - dh) * dw;
+      const float w10 = dh * (1.0f - dw);
+      const float w11 = dh * dw;
+      const float* e00 = table + (i0 * side + j0) * dim;
+      const float* e01 = table + (i0 * side + j1) * dim;
+      const float* e10 = table + (i1 * side + j0) * dim;
+      const float* e11 = table + (i1 * side + j1) * dim;
+      for (int64_t f = 0; f < grid.t; ++f) {
+        float* dst = out.data() + merge_order_index(grid, merge, f, r, c) * dim;
+        for (int64_t d = 0; d < dim; ++d) {
+          dst[d] = w00 * e00[d] + w01 * e01[d] + w10 * e10[d] + w11 * e11[d];
+        }
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<float> vision_rotary_angles(const PatchGrid& grid, int64_t head_dim, int64_t merge,
+                                        float theta) {
+  check_grid(grid, merge);
+  // Qwen3VLVisionRotaryEmbedding over dim = head_dim / 2: inv_freq has head_dim / 4 entries.
+  const int64_t rotary_dim = head_dim / 2;
+  const int64_t n_freq = rotary_dim / 2;
+  std::vector<float> inv_freq(static_cast<size_t>(n_freq));
+  for (int64_t k = 0; k < n_freq; ++k) {
+    inv_freq[size_t(k)] = 1.0f / std::pow(theta, float(2 * k) / float(rotary_dim));
+  }
+  std::vector<float> angles(size_t(grid.patches() * rotary_dim));  // [patches, head_dim / 2]
+  for (int64_t f = 0; f < grid.t; ++f) {
+    for (int64_t r = 0; r < grid.h; ++r) {
+      for (int64_t c = 0; c < grid.w; ++c) {
+        float* dst = angles.data() + merge_order_index(grid, merge, f, r, c) * rotary_dim;
+        for (int64_t k = 0; k < n_freq; ++k) {
+          dst[k] = float(r) * inv_freq[size_t(k)];
+          dst[n_freq + k] = float(c) * inv_freq[size_t(k)];
+        }
+      }
+    }
+  }
+  return angles;
+}
+
+VisionEncoder::Linear VisionEncoder::linear(const std::string& prefix, int64_t out,
+                                            int64_t in) const {
+  Linear l;
+  l.weight = weights_.get(prefix + ".weight", {out, in}).data;
+  l.bias = weights_.get(prefix + ".bias", {out}).data;
+  l.out = out;
+  l.in = in;
+  return l;
+}
+
+VisionEncoder::Norm VisionEncoder::norm(const std::string& prefix, int64_t dim) const {
+  return Norm{weights_.get(prefix + ".weight", {dim}).data,
+              weights_.get(prefix + ".bias", {dim}).data};
+}
+
+VisionEncoder::Merger VisionEncoder::merger(const std::string& prefix,
+                                            bool postshuffle_norm) const {
+  const int64_t merge = config_.spatial_merge_size;
+  const int64_t merged = config_.hidden_size * merge * merge;
+  Merger m;
+  m.postshuffle_norm = postshuffle_norm;
+  m.norm = norm(prefix + ".norm", postshuffle_norm ? merged : config_.hidden_size);
+  m.fc1 = linear(prefix + ".linear_fc1", merged, merged);
+  m.fc2 = linear(prefix + ".linear_fc2", config_.out_hidden_size, merged);
+  return m;
+}
+
+VisionEncoder::VisionEncoder(const Weights& weights)
+    : weights_(weights), config_(weights.config().vision) {
+  const VisionConfig& c = config_;
+  if (c.hidden_size <= 0 || c.num_heads <= 0 || c.hidden_size % c.num_heads) {
+    throw Error("vision hidden_size " + std::to_string(c.hidden_size) +
+                " is not a positive multiple of num_heads " + std::to_string(c.num_heads));
+  }
+  head_dim_ = c.hidden_size / c.num_heads;
+  if (head_dim_ % 4) {
+    throw Error("vision head_dim " + std::to_string(head_dim_) +
+                " must be a multiple of 4 for the 2-D rotary embedding");
+  }
+  if (c.hidden_act == "gelu_pytorch_tanh") {
+    tanh_gelu_ = true;
+  } else if (c.hidden_act == "gelu") {
+    tanh_gelu_ = false;
+  } else {
+    throw Error("unsupported vision hidden_act '" + c.hidden_act + "'");
+  }
+  patch_dim_ = c.in_channels * c.temporal_patch_size * c.patch_size * c.patch_size;
+  const F32Tensor& pe = weights_.get(
+      "model.visual.patch_embed.proj.weight",
+      {c.hidden_size, c.in_channels, c.temporal_patch_size, c.patch_size, c.patch_size});
+  patch_embed_ = Linear{pe.data, weights_.get("model.visual.patch_embed.proj.bias", {c.hidden_size}).data,
+                        c.hidden_size, patch_dim_};
+  pos_side_ = int64_t(std::lround(std::sqrt(double(c.num_position_embeddings))));
+  if (pos_side_ * pos_side_ != c.num_position_embeddings) {
+    throw Error("num_position_embeddings " + std::to_string(c.num_position_embeddings) +
+                " is not a square grid");
+  }
+  pos_table_ =
+      weights_.get("model.visual.pos_embed.weight", {c.num_position_embeddings, c.hidden_size}).data;
+  for (int64_t i = 0; i < c.depth; ++i) {
+    const std::string p = "model.visual.blocks." + std::to_string(i);
+    Block b;
+    b.norm1 = norm(p + ".norm1", c.hidden_size);
+    b.norm2 = norm(p + ".norm2", c.hidden_size);
+    b.qkv = linear(p + ".attn.qkv", 3 * c.hidden_size, c.hidden_size);
+    b.proj = linear(p + ".attn.proj", c.hidden_size, c.hidden_size);
+    b.fc1 = linear(p + ".mlp.linear_fc1", c.intermediate_size, c.hidden_size);
+    b.fc2 = linear(p + ".mlp.linear_fc2", c.hidden_size, c.intermediate_size);
+    blocks_.push_back(b);
+  }
+  merger_ = merger("model.visual.merger", false);
+  for (size_t j = 0; j < c.deepstack_visual_indexes.size(); ++j) {
+    const int64_t index = c.deepstack_visual_indexes[j];
+    if (index < 0 || index >= c.depth) {
+      throw Error("deepstack_visual_indexes entry " + std::to_string(index) +
+                  " is outside the vision depth " + std::to_string(c.depth));
+    }
+    deepstack_mergers_.push_back(
+        merger("model.visual.deepstack_merger_list." + std::to_string(j), true));
+  }
+}
+
+void VisionEncoder::run_linear(const Linear& l, const float* x, float* y, int64_t rows) const {
+  kernels::matmul_f32(x, l.weight, l.bias, y, rows, l.out, l.in);
+}
+
+void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
+                              std::span<const PatchGrid> grids, const std::vector<float>& cos,
+                              const std::vector<float>& sin) const {
+  const int64_t dim = config_.hidden_size;
+  const int64_t heads = config_.num_heads;
+  const float eps = float(config_.layer_norm_eps);
+  // Qwen3VLVisionBlock: hidden + attn(norm1(hidden)), then hidden + mlp(norm2(hidden)).
+  std::vector<float> normed(size_t(rows * dim));  // [rows, dim]
+  kernels::layernorm(hidden.data(), b.norm1.weight, b.norm1.bias, normed.data(), rows, dim, eps);
+  // Qwen3VLVisionAttention: fused qkv, columns [q | k | v], each heads × head_dim.
+  std::vector<float> qkv(size_t(rows * 3 * dim));  // [rows, 3 * dim]
+  run_linear(b.qkv, normed.data(), qkv.data(), rows);
+  // apply_rotary_pos_emb_vision on q and k of every head.
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t part = 0; part < 2; ++part) {
+      for (int64_t h = 0; h < heads; ++h) {
+        kernels::rope_rotate_half(qkv.data() + r * 3 * dim + part * dim + h * head_dim_,
+                                  cos.data() + r * head_dim_, sin.data() + r * head_dim_,
+                                  head_dim_);
+      }
+    }
+  }
+  // Non-causal attention inside each frame of each image (the cu_seqlens segments).
+  std::vector<float> attn(size_t(rows * dim));  // [rows, heads * head_dim]
+  const float scale = float(std::pow(double(head_dim_), -0.5));
+  int64_t start = 0;
+  for (const PatchGrid& g : grids) {
+    for (int64_t f = 0; f < g.t; ++f) {
+      const int64_t len = g.h * g.w;
+      for (int64_t h = 0; h < heads; ++h) {
+        const float* q = qkv.data() + start * 3 * dim + h * head_dim_;
+        kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim,
+                               attn.data() + start * dim + h * head_dim_, dim, len, len,
+                               head_dim_, scale, false, 0);
+      }
+      start += len;
+    }
+  }
+  std::vector<float> projected(size_t(rows * dim));  // [rows, dim]
+  run_linear(b.proj, attn.data(), projected.data(), rows);
+  kernels::add_inplace(hidden.data(), projected.data(), rows * dim);
+  // Qwen3VLVisionMLP: linear_fc2(act(linear_fc1(x))).
+  kernels::layernorm(hidden.data(), b.norm2.weight, b.norm2.bias, normed.data(), rows, dim, eps);
+  std::vector<float> inner(size_t(rows * config_.intermediate_size));  // [rows, intermediate]
+  run_linear(b.fc1, normed.data(), inner.data(), rows);
+  if (tanh_gelu_) {
+    kernels::gelu_tanh(inner.data(), int64_t(inner.size()));
+  } else {
+    kernels::gelu_erf(inner.data(), int64_t(inner.size()));
+  }
+  run_linear(b.fc2, inner.data(), projected.data(), rows);
+  kernels::add_inplace(hidden.data(), projected.data(), rows * dim);
+}
+
+std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<float>& hidden,
+                                             int64_t rows) const {
+  // Qwen3VLVisionPatchMerger: LayerNorm before (merger) or after (deepstack) the view of each
+  // 2×2 block of patches as one row, then linear_fc2(GELU(linear_fc1(x))) with exact erf GELU.
+  const int64_t dim = config_.hidden_size;
+  const int64_t merged = m.fc1.in;
+  const int64_t tokens = rows * dim / merged;
+  const float eps = float(config_.layer_norm_eps);
+  std::vector<float> normed(hidden.size());  // [tokens, merged] == [rows, dim]
+  if (m.postshuffle_norm) {
+    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed.data(), tokens, merged,
+                       eps);
+  } else {
+    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed.data(), rows, dim, eps);
+  }
+  std::vector<float> inner(size_t(tokens * merged));  // [tokens, merged]
+  run_linear(m.fc1, normed.data(), inner.data(), tokens);
+  kernels::gelu_erf(inner.data(), int64_t(inner.size()));
+  std::vector<float> out(size_t(tokens * m.fc2.out));  // [tokens, out_hidden]
+  run_linear(m.fc2, inner.data(), out.data(), tokens);
+  return out;
+}
+
+VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
+                                     std::span<const PatchGrid> grids, VisionTrace* trace) const {
+  const int64_t dim = config_.hidden_size;
+  const int64_t merge = config_.spatial_merge_size;
+  if (grids.empty()) throw Error("vision encoder: no image grid given");
+  int64_t expected = 0;
+  for (const PatchGrid& g : grids) {
+    check_grid(g, merge);
+    expected += g.patches();
+  }
+  if (expected != rows) {
+    throw Error("pixel_values has " + std::to_string(rows) + " patch rows but the image grids need " +
+                std::to_string(expected));
+  }
+  // Qwen3VLVisionPatchEmbed: the Conv3d with kernel = stride is a matmul over each patch row.
+  std::vector<float> hidden(size_t(rows * dim));  // [rows, dim]
+  run_linear(patch_embed_, pixel_values, hidden.data(), rows);
+  if (trace) trace->patch_embed = hidden;
+
+  // Qwen3VLVisionModel.forward: hidden + fast_pos_embed_interpolate, then rot_pos_emb.
+  std::vector<float> pos_embeds;   // [rows, dim]
+  std::vector<float> angles;       // [rows, head_dim / 2]
+  for (const PatchGrid& g : grids) {
+    const std::vector<float> p = interpolate_pos_embed(pos_table_, pos_side_, dim, g, merge);
+    pos_embeds.insert(pos_embeds.end(), p.begin(), p.end());
+    const std::vector<float> a = vision_rotary_angles(g, head_dim_, merge, 10000.0f);
+    angles.insert(angles.end(), a.begin(), a.end());
+  }
+  kernels::add_inplace(hidden.data(), pos_embeds.data(), rows * dim);
+  // emb = cat(angles, angles); position_embeddings = (emb.cos(), emb.sin()).
+  const int64_t half = head_dim_ / 2;
+  std::vector<float> cos(size_t(rows * head_dim_)), sin(size_t(rows * head_dim_));  // [rows, hd]
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t i = 0; i < head_dim_; ++i) {
+      const float a = angles[size_t(r * half + i % half)];
+      cos[size_t(r * head_dim_ + i)] = std::cos(a);
+      sin[size_t(r * head_dim_ + i)] = std::sin(a);
+    }
+  }
+  if (trace) {
+    trace->pos_embeds = std::move(pos_embeds);
+    trace->rotary_angles = angles;
+    trace->blocks.clear();
+  }
+
+  VisionFeatures features;
+  features.tokens = rows / (merge * merge);
+  features.width = config_.out_hidden_size;
+  for (size_t i = 0; i < blocks_.size(); ++i) {
+    run_block(blocks_[i], hidden, rows, grids, cos, sin);
+    if (trace) trace->blocks.push_back(hidden);
+    // DeepStack: the output of block deepstack_visual_indexes[j] goes through merger j.
+    for (size_t j = 0; j < config_.deepstack_visual_indexes.size(); ++j) {
+      if (config_.deepstack_visual_indexes[j] == int64_t(i)) {
+        if (features.deepstack.size() <= j) features.deepstack.resize(j + 1);
+        features.deepstack[j] = run_merger(deepstack_mergers_[j], hidden, rows);
+      }
+    }
+  }
+  features.image_embeds = run_merger(merger_, hidden, rows);
+  return features;
+}
+
+}  // namespace taihri
