@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <utility>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -69,6 +70,44 @@ TEST(Resample, MatchesPillowOnEveryFixtureCase) {
                 d.pixels, d.samples, d.max_abs);
     EXPECT_EQ(d.pixels, 0);
   }
+}
+
+// The comparison above can tell the filters apart: Lanczos where Pillow used bicubic is off.
+TEST(Resample, TheOtherFilterDoesNotMatch) {
+  const RgbImage source = load_png(kFixtureDir + "src_2_640x480.png");
+  const RgbImage expected = load_png(kFixtureDir + "out_04_bicubic_448x320.png");
+  EXPECT_GT(compare(resize(source, 448, 320, ResampleFilter::Lanczos), expected).pixels, 1000);
+}
+
+TEST(Resample, ExtremeScalesKeepConstantImagesConstant) {
+  RgbImage flat = RgbImage::zeros(37, 5);
+  for (size_t i = 0; i < flat.pixels.size(); i += 3) {
+    flat.pixels[i] = 250;
+    flat.pixels[i + 1] = 3;
+    flat.pixels[i + 2] = 128;
+  }
+  for (ResampleFilter filter : {ResampleFilter::Bicubic, ResampleFilter::Lanczos}) {
+    for (auto [w, h] : {std::pair{1, 1}, std::pair{1, 5}, std::pair{37, 1}, std::pair{400, 3},
+                        std::pair{2, 300}}) {
+      const RgbImage out = resize(flat, w, h, filter);
+      ASSERT_EQ(out.width, w);
+      ASSERT_EQ(out.height, h);
+      for (size_t i = 0; i < out.pixels.size(); i += 3) {
+        ASSERT_EQ(out.pixels[i], 250);
+        ASSERT_EQ(out.pixels[i + 1], 3);
+        ASSERT_EQ(out.pixels[i + 2], 128);
+      }
+    }
+  }
+}
+
+TEST(Resample, RejectsBadTargetsAndNames) {
+  const RgbImage image = RgbImage::zeros(4, 4);
+  EXPECT_THROW(resize(image, 0, 4, ResampleFilter::Bicubic), Error);
+  EXPECT_THROW(resize(image, 4, -1, ResampleFilter::Lanczos), Error);
+  EXPECT_THROW(resize(RgbImage{}, 4, 4, ResampleFilter::Lanczos), Error);
+  EXPECT_THROW(parse_resample_filter("BICUBIC"), Error);
+  EXPECT_EQ(parse_resample_filter(resample_filter_name(ResampleFilter::Lanczos)), ResampleFilter::Lanczos);
 }
 
 }  // namespace

@@ -1,0 +1,98 @@
+// `taihri preprocess`: writes the image the resampler produces, so users can see what the model
+// sees. With --size it is a plain Pillow-exact resize; without, the Qwen3-VL processor's own
+// smart_resize decides the size and the patch grid is reported.
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "apps/command.h"
+#include "apps/flags.h"
+#include "runtime/image.h"
+#include "runtime/preprocess.h"
+#include "runtime/resample.h"
+#include "taihri/error.h"
+
+namespace {
+
+const char kUsage[] =
+    "usage: taihri preprocess --image IN --out OUT [--size WxH] [--filter bicubic|lanczos]\n"
+    "                         [--min-pixels N] [--max-pixels N]\n"
+    "  --size WxH      resize to exactly W x H; without it, smart_resize to multiples of 32\n"
+    "                  within the pixel limits, as the Qwen3-VL processor does\n"
+    "  --filter F      bicubic (the processor's, default) or lanczos (TAIHRI's focal unification)\n"
+    "  --min-pixels N  smart_resize lower limit (default 65536; TAIHRI uses 12544)\n"
+    "  --max-pixels N  smart_resize upper limit (default 16777216; TAIHRI uses 2007040)\n";
+
+struct Size {
+  int width;
+  int height;
+};
+
+Size parse_size(const std::string& text) {
+  const size_t x = text.find('x');
+  if (x == std::string::npos) throw taihri::Error("--size '" + text + "' is not WxH");
+  const long long width = taihri::app::parse_int("size", text.substr(0, x));
+  const long long height = taihri::app::parse_int("size", text.substr(x + 1));
+  if (width <= 0 || height <= 0 || width > 1 << 20 || height > 1 << 20) {
+    throw taihri::Error("--size " + text + " must have positive sides of at most 1048576");
+  }
+  return Size{static_cast<int>(width), static_cast<int>(height)};
+}
+
+}  // namespace
+
+TAIHRI_COMMAND(preprocess, "resize an image exactly as the model's preprocessing does") {
+  const taihri::app::Flags flags(args, {"image", "out", "size", "filter", "min-pixels", "max-pixels"},
+                                 {"help"});
+  if (flags.has("help")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  if (!flags.positionals().empty()) {
+    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
+  }
+  const std::string in_path = flags.require("image");
+  const std::string out_path = flags.require("out");
+  taihri::PreprocessConfig config;
+  const taihri::ResampleFilter filter =
+      taihri::parse_resample_filter(flags.get_or("filter", config.resample));
+
+  // Checked first so a missing file gives one line instead of OpenCV's logged warning too.
+  if (!std::ifstream(in_path, std::ios::binary)) throw taihri::Error("cannot open " + in_path);
+  if (!cv::haveImageWriter(out_path)) {
+    throw taihri::Error("no image format for the file name " + out_path + " (use .png)");
+  }
+  const cv::Mat decoded = cv::imread(in_path, cv::IMREAD_UNCHANGED);
+  if (decoded.empty()) throw taihri::Error("cannot decode image " + in_path);
+  const taihri::RgbImage image = taihri::from_cv_mat(decoded);
+
+  taihri::RgbImage resized;
+  std::string detail;
+  if (auto size = flags.get("size")) {
+    if (flags.has("min-pixels") || flags.has("max-pixels")) {
+      throw taihri::Error("--min-pixels and --max-pixels apply only without --size");
+    }
+    const Size target = parse_size(*size);
+    resized = taihri::resize(image, target.width, target.height, filter);
+  } else {
+    config = taihri::with_pixel_limits(config, flags.get_int("min-pixels", config.min_pixels),
+                                       flags.get_int("max-pixels", config.max_pixels));
+    config.resample = std::string(taihri::resample_filter_name(filter));
+    resized = taihri::resize_for_model(image, config);
+    const int64_t grid_h = resized.height / config.patch_size;
+    const int64_t grid_w = resized.width / config.patch_size;
+    detail = ", grid 1x" + std::to_string(grid_h) + "x" + std::to_string(grid_w) + ", " +
+             std::to_string(grid_h * grid_w / (config.merge_size * config.merge_size)) +
+             " image tokens";
+  }
+  if (!cv::imwrite(out_path, taihri::to_bgr_mat(resized))) {
+    throw taihri::Error("cannot write " + out_path);
+  }
+  std::printf("%s %dx%d -> %dx%d (%s)%s\n", in_path.c_str(), image.width, image.height,
+              resized.width, resized.height,
+              std::string(taihri::resample_filter_name(filter)).c_str(), detail.c_str());
+  return 0;
+}
