@@ -1,5 +1,7 @@
 #include "tokenizer/byte_level.h"
 
+#include "tokenizer/unicode.h"
+
 namespace taihri::tok {
 namespace {
 
@@ -26,19 +28,6 @@ const Alphabet& alphabet() {
   return a;
 }
 
-void append_utf8(std::string& out, char32_t cp) {
-  if (cp < 0x80) {
-    out += char(cp);
-  } else if (cp < 0x800) {
-    out += char(0xC0 | (cp >> 6));
-    out += char(0x80 | (cp & 0x3F));
-  } else {
-    out += char(0xE0 | (cp >> 12));
-    out += char(0x80 | ((cp >> 6) & 0x3F));
-    out += char(0x80 | (cp & 0x3F));
-  }
-}
-
 }  // namespace
 
 char32_t byte_to_codepoint(uint8_t b) { return alphabet().to_cp[b]; }
@@ -53,7 +42,7 @@ std::optional<uint8_t> codepoint_to_byte(char32_t cp) {
 std::string bytes_to_token_text(std::string_view bytes) {
   std::string out;
   out.reserve(bytes.size() * 2);
-  for (unsigned char c : bytes) append_utf8(out, byte_to_codepoint(c));
+  for (unsigned char c : bytes) unicode::append_utf8(out, byte_to_codepoint(c));
   return out;
 }
 
