@@ -45,8 +45,8 @@ Size parse_size(const std::string& text) {
 }  // namespace
 
 TAIHRI_COMMAND(preprocess, "resize an image exactly as the model's preprocessing does") {
-  const taihri::app::Flags flags(args, {"image", "out", "size", "filter", "min-pixels", "max-pixels"},
-                                 {"help"});
+  const taihri::app::Flags flags(
+      args, {"image", "out", "size", "filter", "min-pixels", "max-pixels"}, {"help"});
   if (flags.has("help")) {
     std::fputs(kUsage, stdout);
     return 0;

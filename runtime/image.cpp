@@ -129,8 +129,7 @@ RgbImage from_cv_mat(const cv::Mat& mat) {
       if (wide) throw Error("unsupported image: 16-bit grey with alpha");
       format = PixelFormat::GrayAlpha8;
       break;
-    default:
-      throw Error("unsupported image with " + std::to_string(mat.channels()) + " channels");
+    default: throw Error("unsupported image with " + std::to_string(mat.channels()) + " channels");
   }
   return to_rgb8(PixelBuffer{mat.data, mat.cols, mat.rows, mat.step[0], format});
 }

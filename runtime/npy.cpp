@@ -236,8 +236,9 @@ NpyArray parse_npy(std::span<const uint8_t> bytes, const std::string& source) {
   const size_t data_offset = prefix + header_length;
   const uint64_t present = bytes.size() - data_offset;
   if (present != expected) {
-    throw Error(source + ": npy data is " + std::to_string(present) + " bytes but the shape needs " +
-                std::to_string(expected) + (present < expected ? " (truncated file)" : ""));
+    throw Error(source + ": npy data is " + std::to_string(present) +
+                " bytes but the shape needs " + std::to_string(expected) +
+                (present < expected ? " (truncated file)" : ""));
   }
   array.data.assign(bytes.begin() + static_cast<std::ptrdiff_t>(data_offset), bytes.end());
   return array;

@@ -1,7 +1,9 @@
 #include "runtime/preprocess.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "taihri/error.h"
@@ -31,7 +33,9 @@ void validate(const PreprocessConfig& config) {
                 std::to_string(config.image_std.size()));
   }
   for (double s : config.image_std) {
-    if (!(s != 0.0) || !std::isfinite(s)) throw Error("preprocessor settings: image_std has a zero or non-finite value");
+    if (s == 0.0 || !std::isfinite(s)) {
+      throw Error("preprocessor settings: image_std has a zero or non-finite value");
+    }
   }
   if (!std::isfinite(config.rescale_factor)) {
     throw Error("preprocessor settings: rescale_factor is not finite");
@@ -92,7 +96,8 @@ ImageSize model_input_size(int width, int height, const PreprocessConfig& config
 
 RgbImage resize_for_model(const RgbImage& image, const PreprocessConfig& config) {
   const ImageSize size = model_input_size(image.width, image.height, config);
-  if (size.width > std::numeric_limits<int>::max() || size.height > std::numeric_limits<int>::max()) {
+  if (size.width > std::numeric_limits<int>::max() ||
+      size.height > std::numeric_limits<int>::max()) {
     throw Error("model input size " + std::to_string(size.width) + "x" +
                 std::to_string(size.height) + " is too large");
   }
@@ -133,13 +138,15 @@ PixelValues patchify(const RgbImage& resized, const PreprocessConfig& config) {
   for (int64_t row_p = 0; row_p < out.grid_h; ++row_p) {
     for (int64_t col_p = 0; col_p < out.grid_w; ++col_p) {
       // Row index of (block row, block col, row within block, col within block), spec §1.5.
-      const int64_t r = ((row_p / merge * blocks_w + col_p / merge) * merge + row_p % merge) * merge +
-                        col_p % merge;
+      const int64_t r =
+          ((row_p / merge * blocks_w + col_p / merge) * merge + row_p % merge) * merge +
+          col_p % merge;
       float* dst = out.data.data() + r * out.patch_dim;
       for (int c = 0; c < 3; ++c) {
         for (int64_t tp = 0; tp < temporal; ++tp) {
           for (int64_t py = 0; py < patch; ++py) {
-            const uint8_t* src = resized.row(static_cast<int>(row_p * patch + py)) + col_p * patch * 3 + c;
+            const uint8_t* src =
+                resized.row(static_cast<int>(row_p * patch + py)) + col_p * patch * 3 + c;
             float* col = dst + ((c * temporal + tp) * patch + py) * patch;
             for (int64_t px = 0; px < patch; ++px) col[px] = level[c][src[3 * px]];
           }

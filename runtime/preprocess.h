@@ -36,9 +36,9 @@ RgbImage resize_for_model(const RgbImage& image, const PreprocessConfig& config)
 
 // The processor output for one image.
 struct PixelValues {
-  int64_t grid_t = 0;  // in temporal patches
-  int64_t grid_h = 0;  // in patch_size rows
-  int64_t grid_w = 0;  // in patch_size columns
+  int64_t grid_t = 0;       // in temporal patches
+  int64_t grid_h = 0;       // in patch_size rows
+  int64_t grid_w = 0;       // in patch_size columns
   int64_t num_patches = 0;  // grid_t * grid_h * grid_w rows
   int64_t patch_dim = 0;    // 3 * temporal_patch_size * patch_size² columns, (c, t, y, x) order
   std::vector<float> data;  // [num_patches, patch_dim], rows (t, block row, block col, y, x)

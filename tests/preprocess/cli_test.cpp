@@ -4,7 +4,6 @@
 
 #include <cstdlib>
 #include <string>
-
 #include <sys/wait.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -17,16 +16,21 @@ namespace {
 const std::string kFixtureDir = std::string(TAIHRI_SHARED_DIR) + "/fixtures/pillow-resize/";
 
 int run_cli(const std::string& arguments) {
-  const std::string command = std::string(TAIHRI_CLI) + " preprocess " + arguments + " >/dev/null 2>&1";
+  const std::string command =
+      std::string(TAIHRI_CLI) + " preprocess " + arguments + " >/dev/null 2>&1";
   const int status = std::system(command.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-RgbImage load_png(const std::string& path) { return from_cv_mat(cv::imread(path, cv::IMREAD_UNCHANGED)); }
+RgbImage load_png(const std::string& path) {
+  return from_cv_mat(cv::imread(path, cv::IMREAD_UNCHANGED));
+}
 
 TEST(PreprocessCli, WritesPillowsLanczosResize) {
   const std::string out = ::testing::TempDir() + "cli_lanczos.png";
-  ASSERT_EQ(run_cli("--image " + kFixtureDir + "src_3_500x333.png --size 250x166 --filter lanczos --out " + out), 0);
+  ASSERT_EQ(run_cli("--image " + kFixtureDir +
+                    "src_3_500x333.png --size 250x166 --filter lanczos --out " + out),
+            0);
   EXPECT_EQ(load_png(out).pixels, load_png(kFixtureDir + "out_07_lanczos_250x166.png").pixels);
 }
 

@@ -52,7 +52,8 @@ TEST(Image, AlphaIsCompositedOverWhiteAsPillowDoes) {
 
 TEST(Image, OpaqueAlphaLeavesEveryLevelUnchanged) {
   std::vector<uint8_t> bgra;
-  for (int v = 0; v < 256; ++v) bgra.insert(bgra.end(), {uint8_t(v), uint8_t(v), uint8_t(255 - v), 255});
+  for (int v = 0; v < 256; ++v)
+    bgra.insert(bgra.end(), {uint8_t(v), uint8_t(v), uint8_t(255 - v), 255});
   const RgbImage image = to_rgb8(PixelBuffer{bgra.data(), 256, 1, bgra.size(), PixelFormat::Bgra8});
   for (int v = 0; v < 256; ++v) {
     ASSERT_EQ(pixel(image, v, 0), (std::vector<uint8_t>{uint8_t(255 - v), uint8_t(v), uint8_t(v)}));
@@ -79,7 +80,8 @@ TEST(Image, FromCvMatAcceptsImreadLayoutsAndRefusesOthers) {
   // A region of a larger Mat has a step wider than its row.
   cv::Mat wide(3, 4, CV_8UC3, cv::Scalar(1, 2, 3));
   wide.at<cv::Vec3b>(1, 2) = cv::Vec3b(40, 50, 60);
-  EXPECT_EQ(pixel(from_cv_mat(wide(cv::Rect(2, 1, 2, 2))), 0, 0), (std::vector<uint8_t>{60, 50, 40}));
+  EXPECT_EQ(pixel(from_cv_mat(wide(cv::Rect(2, 1, 2, 2))), 0, 0),
+            (std::vector<uint8_t>{60, 50, 40}));
 
   EXPECT_THROW(from_cv_mat(cv::Mat()), Error);
   EXPECT_THROW(from_cv_mat(cv::Mat(2, 2, CV_32FC3)), Error);

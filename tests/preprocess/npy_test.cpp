@@ -59,14 +59,16 @@ TEST(Npy, ReadsFixtureFiles) {
 }
 
 TEST(Npy, ParsesDtypesAndShapes) {
-  const NpyArray i32 = parse_npy(
-      npy_bytes("{'descr': '<i4', 'fortran_order': False, 'shape': (3,), }", raw<int32_t>({-1, 0, 7})),
-      "i32");
+  const NpyArray i32 =
+      parse_npy(npy_bytes("{'descr': '<i4', 'fortran_order': False, 'shape': (3,), }",
+                          raw<int32_t>({-1, 0, 7})),
+                "i32");
   EXPECT_EQ(i32.dtype, NpyDtype::Int32);
   EXPECT_EQ(i32.to_int64(), (std::vector<int64_t>{-1, 0, 7}));
-  const NpyArray scalar = parse_npy(
-      npy_bytes("{\"descr\": \"<f4\", \"fortran_order\": False, \"shape\": ()}", raw<float>({2.5f})),
-      "scalar");
+  const NpyArray scalar =
+      parse_npy(npy_bytes("{\"descr\": \"<f4\", \"fortran_order\": False, \"shape\": ()}",
+                          raw<float>({2.5f})),
+                "scalar");
   EXPECT_TRUE(scalar.shape.empty());
   EXPECT_EQ(scalar.num_elements(), 1);
   EXPECT_EQ(scalar.to_float32(), (std::vector<float>{2.5f}));
@@ -97,10 +99,12 @@ TEST(Npy, RejectsTruncatedAndCorruptFiles) {
   EXPECT_NE(error_of(short_data).find("truncated file"), std::string::npos);
   std::vector<uint8_t> long_data = good;
   long_data.push_back(0);
-  EXPECT_NE(error_of(long_data).find("npy data is 17 bytes but the shape needs 16"), std::string::npos);
+  EXPECT_NE(error_of(long_data).find("npy data is 17 bytes but the shape needs 16"),
+            std::string::npos);
   std::vector<uint8_t> short_header(good.begin(), good.begin() + 40);
   EXPECT_NE(error_of(short_header).find("truncated npy header"), std::string::npos);
-  EXPECT_NE(error_of(std::vector<uint8_t>(good.begin(), good.begin() + 9)).find("truncated npy header length"),
+  EXPECT_NE(error_of(std::vector<uint8_t>(good.begin(), good.begin() + 9))
+                .find("truncated npy header length"),
             std::string::npos);
   EXPECT_NE(error_of({}).find("bad magic"), std::string::npos);
   std::vector<uint8_t> bad_magic = good;
@@ -132,11 +136,13 @@ TEST(Npy, RejectsTruncatedAndCorruptFiles) {
 
 TEST(Npy, ReportsTheFileOfATruncatedFixtureCopy) {
   std::ifstream in(kTinyDir + "image_grid_thw.npy", std::ios::binary);
-  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
   ASSERT_GT(bytes.size(), 8u);
   const std::string path = ::testing::TempDir() + "truncated_grid.npy";
   std::ofstream(path, std::ios::binary)
-      .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size() - 8));
+      .write(reinterpret_cast<const char*>(bytes.data()),
+             static_cast<std::streamsize>(bytes.size() - 8));
   try {
     read_npy(path);
     ADD_FAILURE() << "a truncated file was accepted";

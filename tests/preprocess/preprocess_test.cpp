@@ -51,7 +51,8 @@ TEST(SmartResize, MinPixelsBranch) {
   expect_size(smart_resize(10, 10, 32, 65536, 16777216), 256, 256);
   expect_size(smart_resize(7, 9, 32, 65536, 16777216), 256, 320);
   expect_size(smart_resize(33, 47, 32, 65536, 16777216), 224, 320);
-  expect_size(smart_resize(1, 200, 32, 65536, 16777216), 32, 3648);  // aspect exactly 200 is allowed
+  expect_size(smart_resize(1, 200, 32, 65536, 16777216), 32,
+              3648);  // aspect exactly 200 is allowed
 }
 
 TEST(SmartResize, RejectsBadInput) {
@@ -113,8 +114,8 @@ TEST(Preprocess, PatchesAreInMergeBlockOrder) {
                   const int y = 2 * (2 * bi + di) + py;
                   const int x = 2 * (2 * bj + dj) + px;
                   ASSERT_EQ(pv.data[index], image.row(y)[3 * x + c])
-                      << "block (" << bi << "," << bj << ") sub (" << di << "," << dj << ") c "
-                      << c << " t " << tp << " y " << py << " x " << px;
+                      << "block (" << bi << "," << bj << ") sub (" << di << "," << dj << ") c " << c
+                      << " t " << tp << " y " << py << " x " << px;
                 }
               }
             }

@@ -2,8 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <utility>
 #include <string>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -61,8 +61,9 @@ TEST(Resample, MatchesPillowOnEveryFixtureCase) {
     ASSERT_EQ(source.width, entry.at("src_w").get<int>());
     ASSERT_EQ(source.height, entry.at("src_h").get<int>());
     const RgbImage expected = load_png(kFixtureDir + name);
-    const RgbImage actual = resize(source, entry.at("dst_w").get<int>(), entry.at("dst_h").get<int>(),
-                                   parse_resample_filter(entry.at("filter").get<std::string>()));
+    const RgbImage actual =
+        resize(source, entry.at("dst_w").get<int>(), entry.at("dst_h").get<int>(),
+               parse_resample_filter(entry.at("filter").get<std::string>()));
     ASSERT_EQ(actual.width, expected.width);
     ASSERT_EQ(actual.height, expected.height);
     const Difference d = compare(actual, expected);
@@ -107,7 +108,8 @@ TEST(Resample, RejectsBadTargetsAndNames) {
   EXPECT_THROW(resize(image, 4, -1, ResampleFilter::Lanczos), Error);
   EXPECT_THROW(resize(RgbImage{}, 4, 4, ResampleFilter::Lanczos), Error);
   EXPECT_THROW(parse_resample_filter("BICUBIC"), Error);
-  EXPECT_EQ(parse_resample_filter(resample_filter_name(ResampleFilter::Lanczos)), ResampleFilter::Lanczos);
+  EXPECT_EQ(parse_resample_filter(resample_filter_name(ResampleFilter::Lanczos)),
+            ResampleFilter::Lanczos);
 }
 
 }  // namespace
