@@ -102,6 +102,21 @@ void ModelWriter::add_tensor(const std::string& name, DType dtype, std::span<con
                 std::to_string(expected) + " expected");
   }
   pad_to(kTensorAlignment);
+  record(name, dtype, shape, bytes.size(), layout, layout_param);
+  write(bytes.data(), bytes.size());
+}
+
+void ModelWriter::add_zero_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
+                                  uint32_t layout, uint32_t layout_param) {
+  if (!begun_ || finished_) throw Error("ModelWriter::add_zero_tensor outside begin/finish");
+  uint64_t size = tensor_expected_bytes(dtype, layout, layout_param, shape);
+  pad_to(kTensorAlignment);
+  record(name, dtype, shape, size, layout, layout_param);
+  skip_zeros(size);
+}
+
+void ModelWriter::record(const std::string& name, DType dtype, std::span<const int64_t> shape, uint64_t size,
+                         uint32_t layout, uint32_t layout_param) {
   TensorInfo t;
   t.name = name;
   t.dtype = dtype;
@@ -109,9 +124,17 @@ void ModelWriter::add_tensor(const std::string& name, DType dtype, std::span<con
   t.layout_param = layout_param;
   t.shape.assign(shape.begin(), shape.end());
   t.offset = pos_;
-  t.size = bytes.size();
-  write(bytes.data(), bytes.size());
+  t.size = size;
   index_.push_back(std::move(t));
+}
+
+void ModelWriter::skip_zeros(uint64_t n) {
+  if (memory_) {
+    memory_->resize(memory_->size() + n);
+  } else if (std::fseek(file_, long(n), SEEK_CUR) != 0) {
+    throw Error("writing '" + tmp_path_ + "' failed: " + std::strerror(errno));
+  }
+  pos_ += n;
 }
 
 std::shared_ptr<const std::vector<uint8_t>> ModelWriter::finish() {

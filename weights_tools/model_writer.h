@@ -31,6 +31,10 @@ class ModelWriter {
   // Appends one tensor; `bytes` must have exactly tensor_expected_bytes(...) bytes.
   void add_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
                   std::span<const uint8_t> bytes, uint32_t layout = 0, uint32_t layout_param = 0);
+  // Appends an all-zero tensor without materialising it; file writers leave a hole (a sparse
+  // file), so full-size layouts can be written in no time for load benchmarks and tests.
+  void add_zero_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
+                       uint32_t layout = 0, uint32_t layout_param = 0);
   // Writes index and header. For memory writers returns the file bytes, else an empty pointer.
   std::shared_ptr<const std::vector<uint8_t>> finish();
 
@@ -40,6 +44,9 @@ class ModelWriter {
  private:
   ModelWriter() = default;
   void write(const void* data, uint64_t n);
+  void skip_zeros(uint64_t n);
+  void record(const std::string& name, DType dtype, std::span<const int64_t> shape, uint64_t size,
+              uint32_t layout, uint32_t layout_param);
   void pad_to(uint64_t alignment);
   void patch(uint64_t offset, const void* data, uint64_t n);
 

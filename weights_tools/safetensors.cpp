@@ -140,7 +140,8 @@ Checkpoint Checkpoint::open_dir(const std::string& dir) {
     for (const auto& f : shards) c.add_file((fs::path(dir) / f).string());
     for (auto& [name, file] : j["weight_map"].items()) {
       auto it = c.tensors_.find(name);
-      if (it == c.tensors_.end()) {
+      std::string shard = (fs::path(dir) / file.get<std::string>()).string();
+      if (it == c.tensors_.end() || it->second.file != shard) {
         throw Error("'" + index.string() + "' lists tensor '" + name + "' but shard '" +
                     file.get<std::string>() + "' does not hold it");
       }

@@ -225,7 +225,7 @@ TEST(Convert, OtherConfigurationConvertsWithoutCodeChanges) {
   nlohmann::json cfg = read_json(fs::path(kFixture) / "config.json");
   auto& t = cfg["text_config"];
   t["hidden_size"] = 48;
-  t["num_hidden_layers"] = 2;
+  t["num_hidden_layers"] = 3;
   t["num_attention_heads"] = 6;
   t["num_key_value_heads"] = 3;
   t["head_dim"] = 8;
@@ -266,7 +266,7 @@ TEST(Convert, OtherConfigurationConvertsWithoutCodeChanges) {
   EXPECT_EQ(f.config().vision.deepstack_visual_indexes, (std::vector<int64_t>{0, 3, 4}));
   EXPECT_EQ(f.tensor("model.visual.deepstack_merger_list.2.norm.weight").shape, (std::vector<int64_t>{128}));
   EXPECT_EQ(f.tensor("model.language_model.layers.1.self_attn.q_proj.weight").shape, (std::vector<int64_t>{48, 48}));
-  EXPECT_EQ(f.tensor("model.language_model.layers.1.self_attn.k_proj.weight").shape, (std::vector<int64_t>{24, 48}));
+  EXPECT_EQ(f.tensor("model.language_model.layers.2.self_attn.k_proj.weight").shape, (std::vector<int64_t>{24, 48}));
   const auto& src = tensors.at("model.visual.blocks.4.mlp.linear_fc1.weight");
   const TensorInfo& dst = f.tensor("model.visual.blocks.4.mlp.linear_fc1.weight");
   EXPECT_EQ(0, std::memcmp(f.data(dst), src.bytes.data(), dst.size));
