@@ -215,7 +215,7 @@ std::shared_ptr<const Tokenizer::Model> finish_model(std::unique_ptr<Tokenizer::
     if (added_at[size_t(t.id)] >= 0) fail("two added tokens have id " + std::to_string(t.id));
     added_at[size_t(t.id)] = int32_t(i);
     m.kinds[size_t(t.id)] = t.special ? Tokenizer::Model::kSpecial : Tokenizer::Model::kAdded;
-    m.added_by_content.emplace(t.content, i);
+    if (!m.added_by_content.emplace(t.content, i).second) fail("two added tokens have the same content");
   }
   // Decoded bytes per id; added tokens take precedence over a vocab entry of the same id.
   m.decode_offsets.assign(size_t(m.size) + 1, 0);
@@ -232,16 +232,8 @@ std::shared_ptr<const Tokenizer::Model> finish_model(std::unique_ptr<Tokenizer::
   std::vector<const AddedToken*> raw, normalized;
   std::vector<std::string> raw_patterns, normalized_patterns;
   for (const AddedToken& t : m.added) {
-    if (t.normalized && m.nfc) {
-      normalized.push_back(&t);
-      normalized_patterns.push_back(unicode::nfc(t.content));
-    } else if (t.normalized) {
-      normalized.push_back(&t);
-      normalized_patterns.push_back(t.content);
-    } else {
-      raw.push_back(&t);
-      raw_patterns.push_back(t.content);
-    }
+    (t.normalized ? normalized : raw).push_back(&t);
+    (t.normalized ? normalized_patterns : raw_patterns).push_back(t.content);
   }
   m.raw_matcher = AddedTokenMatcher(raw, raw_patterns);
   m.normalized_matcher = AddedTokenMatcher(normalized, normalized_patterns);

@@ -1,6 +1,6 @@
 // The tokenizer's binary form inside .taihri files. Little-endian, 4-byte aligned:
 //   header (32 bytes): magic "TAIHRTOK", u32 version, u32 flags (1: NFC, 2: ignore_merges),
-//                      u64 total size, u64 checksum of the bytes after the header
+//                      u64 total size, u64 checksum of all other bytes
 //   u32 vocab id count V, u32 offsets[V + 1], vocab bytes (padded to 4)
 //   u32 merge count M, M x {u32 left, u32 right, u32 merged} in rank order
 //   u32 added count A, A x {u32 id, u32 flags (1 special, 2 lstrip, 4 rstrip, 8 single_word,
@@ -19,24 +19,29 @@ namespace {
 constexpr char kMagic[8] = {'T', 'A', 'I', 'H', 'R', 'T', 'O', 'K'};
 constexpr uint32_t kVersion = 1;
 constexpr size_t kHeaderSize = 32;
+constexpr size_t kSizeOffset = 16, kChecksumOffset = 24;
 constexpr uint32_t kFlagNfc = 1, kFlagIgnoreMerges = 2;
 constexpr uint32_t kAddedSpecial = 1, kAddedLstrip = 2, kAddedRstrip = 4, kAddedSingleWord = 8,
                    kAddedNormalized = 16;
 
-// Multiply-xor over 64-bit words: each step is a bijection of the state, so any change confined
-// to one word always changes the result.
-uint64_t checksum(std::span<const uint8_t> bytes) {
-  uint64_t h = 0x243F6A8885A308D3ull ^ bytes.size();
-  size_t i = 0;
-  for (; i + 8 <= bytes.size(); i += 8) {
-    uint64_t w;
-    std::memcpy(&w, bytes.data() + i, 8);
+// Multiply-xor over 64-bit words of the blob, its checksum field excluded: each step is a
+// bijection of the state, so any change confined to one word always changes the result.
+uint64_t checksum(std::span<const uint8_t> blob) {
+  uint64_t h = 0x243F6A8885A308D3ull ^ blob.size();
+  auto mix = [&h](uint64_t w) {
     h = (h ^ w) * 0x9E3779B97F4A7C15ull;
     h ^= h >> 29;
+  };
+  size_t i = 0;
+  for (; i + 8 <= blob.size(); i += 8) {
+    if (i == kChecksumOffset) continue;
+    uint64_t w;
+    std::memcpy(&w, blob.data() + i, 8);
+    mix(w);
   }
   uint64_t tail = 0;
-  for (size_t k = 0; i + k < bytes.size(); ++k) tail |= uint64_t(bytes[i + k]) << (8 * k);
-  h = (h ^ tail) * 0x9E3779B97F4A7C15ull;
+  for (size_t k = 0; i + k < blob.size(); ++k) tail |= uint64_t(blob[i + k]) << (8 * k);
+  mix(tail);
   return h ^ (h >> 32);
 }
 
@@ -127,11 +132,9 @@ std::vector<uint8_t> Tokenizer::to_blob() const {
   }
   std::vector<uint8_t>& out = w.out;
   uint64_t size = out.size();
-  uint64_t sum = checksum(std::span<const uint8_t>(out).subspan(kHeaderSize));
-  for (int i = 0; i < 8; ++i) {
-    out[16 + size_t(i)] = uint8_t(size >> (8 * i));
-    out[24 + size_t(i)] = uint8_t(sum >> (8 * i));
-  }
+  for (int i = 0; i < 8; ++i) out[kSizeOffset + size_t(i)] = uint8_t(size >> (8 * i));
+  uint64_t sum = checksum(out);
+  for (int i = 0; i < 8; ++i) out[kChecksumOffset + size_t(i)] = uint8_t(sum >> (8 * i));
   return out;
 }
 
@@ -151,7 +154,7 @@ Tokenizer Tokenizer::from_blob(std::span<const uint8_t> blob) {
     Reader::fail("size field says " + std::to_string(size) + " bytes, got " + std::to_string(blob.size()));
   }
   uint64_t sum = r.u64("checksum");
-  if (sum != checksum(blob.subspan(kHeaderSize))) Reader::fail("checksum mismatch (corrupt data)");
+  if (sum != checksum(blob)) Reader::fail("checksum mismatch (corrupt data)");
 
   auto m = std::make_unique<Model>();
   m->nfc = flags & kFlagNfc;

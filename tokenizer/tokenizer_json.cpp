@@ -3,11 +3,13 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <unordered_map>
 
 #include "taihri/error.h"
 #include "tokenizer/byte_level.h"
 #include "tokenizer/model.h"
 #include "tokenizer/tokenizer.h"
+#include "tokenizer/unicode.h"
 
 namespace taihri::tok {
 namespace {
@@ -88,7 +90,7 @@ class JsonLoader {
     if (!root.value("truncation", json()).is_null()) fail("truncation settings are unsupported");
   }
 
-  void load_model(const json& model, Tokenizer::Model& m) const {
+  void load_model(const json& model, Tokenizer::Model& m) {
     if (type_of(model, "model") != "BPE") fail("unsupported model type " + type_of(model, "model") + " (only BPE)");
     if (model.contains("dropout") && !model["dropout"].is_null() &&
         !(model["dropout"].is_number() && model["dropout"].get<double>() == 0.0)) {
@@ -126,8 +128,9 @@ class JsonLoader {
       if (bytes) m.vocab_pool += *bytes;
       m.vocab_offsets.push_back(uint32_t(m.vocab_pool.size()));
     }
-    // Merges need the bytes -> id index before finish_model builds the final one.
-    BytesIndex index;
+    vocab_entries_ = int32_t(entries.size());
+    // Merges and added tokens need the bytes -> id index before finish_model builds its own.
+    BytesIndex& index = index_;
     if (int32_t dup = index.build(m.vocab_offsets, m.vocab_pool); dup >= 0) {
       fail("vocab id " + std::to_string(dup) + " repeats the text of another entry");
     }
@@ -165,30 +168,53 @@ class JsonLoader {
     }
   }
 
+  // HF re-derives added-token ids instead of trusting the file's (it only warns when they
+  // differ), and the model was trained with HF's ids, so they are derived the same way here: a
+  // content seen before keeps its id (later flags win), a content that is a vocab entry's text
+  // takes that id, anything else gets the next id after the vocab and the added tokens so far.
+  // Normalized tokens are stored, matched and decoded in their normalized form, as HF does.
   void load_added(const json& added, Tokenizer::Model& m) const {
     if (added.is_null()) return;
     if (!added.is_array()) fail("added_tokens is not an array");
+    std::unordered_map<std::string, size_t> by_content;
+    int32_t max_added = -1;
     for (const json& a : added) {
-      if (!a.is_object() || !a.contains("id") || !a["id"].is_number_integer() || !a.contains("content") ||
-          !a["content"].is_string()) {
-        fail("an added token lacks its id or content");
+      if (!a.is_object() || !a.contains("content") || !a["content"].is_string()) {
+        fail("an added token lacks its content");
       }
       AddedToken t;
-      int64_t id = a["id"].get<int64_t>();
-      if (id < 0 || id >= kMaxId) fail("added token id " + std::to_string(id) + " out of range");
-      t.id = int32_t(id);
       t.content = a["content"].get<std::string>();
       t.special = flag(a, "special", false);
       t.lstrip = flag(a, "lstrip", false);
       t.rstrip = flag(a, "rstrip", false);
       t.single_word = flag(a, "single_word", false);
       t.normalized = flag(a, "normalized", !t.special);
+      if (unicode::first_invalid_utf8(t.content) != std::string_view::npos) fail("an added token is not valid UTF-8");
+      if (t.normalized && m.nfc) t.content = unicode::nfc(t.content);
+      if (t.content.empty()) continue;
+      if (auto it = by_content.find(t.content); it != by_content.end()) {
+        t.id = m.added[it->second].id;
+        m.added[it->second] = std::move(t);
+        continue;
+      }
+      auto bytes = token_text_to_bytes(t.content);
+      int32_t vocab_id = bytes ? index_.find(*bytes, m.vocab_offsets, m.vocab_pool) : -1;
+      if (vocab_id >= 0) {
+        t.id = vocab_id;
+      } else {
+        t.id = max_added >= vocab_entries_ ? max_added + 1 : vocab_entries_;
+      }
+      if (t.id >= kMaxId) fail("too many added tokens");
+      max_added = std::max(max_added, t.id);
+      by_content.emplace(t.content, m.added.size());
       m.added.push_back(std::move(t));
     }
   }
 
  private:
   std::string label_;
+  BytesIndex index_;
+  int32_t vocab_entries_ = 0;
 };
 
 }  // namespace

@@ -1,0 +1,51 @@
+// BPE merge order on a small hand-made vocab: lowest rank first, leftmost among equal pairs,
+// merges that build on earlier ones, and ignore_merges.
+#include <gtest/gtest.h>
+
+#include "mini_tokenizer.h"
+#include "tokenizer/tokenizer.h"
+
+namespace taihri::tok::test {
+namespace {
+
+Tokenizer mini(const std::vector<std::pair<std::string, std::string>>& merges, bool ignore_merges = false) {
+  auto j = mini_tokenizer_json(merges);
+  j["model"]["ignore_merges"] = ignore_merges;
+  return Tokenizer::from_json_text(j.dump());
+}
+
+TEST(Bpe, LowestRankWins) {
+  // "abc": (b, c) ranks before (a, b), so it merges first and (a, b) never applies.
+  Tokenizer t = mini({{"b", "c"}, {"a", "b"}});
+  EXPECT_EQ(t.encode("abc"), (std::vector<int32_t>{'a', 256}));
+  Tokenizer u = mini({{"a", "b"}, {"b", "c"}});
+  EXPECT_EQ(u.encode("abc"), (std::vector<int32_t>{256, 'c'}));
+}
+
+TEST(Bpe, LeftmostOnEqualPairs) {
+  Tokenizer t = mini({{"a", "a"}, {"aa", "aa"}});
+  EXPECT_EQ(t.encode("aaa"), (std::vector<int32_t>{256, 'a'}));
+  EXPECT_EQ(t.encode("aaaa"), (std::vector<int32_t>{257}));
+  EXPECT_EQ(t.encode("aaaaa"), (std::vector<int32_t>{257, 'a'}));
+}
+
+TEST(Bpe, MergesBuildOnEachOther) {
+  Tokenizer t = mini({{"h", "e"}, {"l", "l"}, {"he", "ll"}, {"hell", "o"}});
+  EXPECT_EQ(t.encode("hello"), (std::vector<int32_t>{259}));
+  EXPECT_EQ(t.encode("hellohello"), (std::vector<int32_t>{259, 259}));
+  EXPECT_EQ(t.decode(t.encode("hello hell")), "hello hell");
+}
+
+TEST(Bpe, IgnoreMergesTakesWholeWords) {
+  // "abc" is in the vocab, but merges alone reach only "ab" + "c"; ignore_merges uses the entry.
+  auto j = mini_tokenizer_json({{"a", "b"}, {"b", "c"}, {"a", "bc"}});
+  Tokenizer plain = Tokenizer::from_json_text(j.dump());
+  EXPECT_EQ(plain.encode("abc"), (std::vector<int32_t>{256, 'c'}));
+  j["model"]["ignore_merges"] = true;
+  Tokenizer whole = Tokenizer::from_json_text(j.dump());
+  EXPECT_EQ(whole.encode("abc"), (std::vector<int32_t>{258}));
+  EXPECT_EQ(Tokenizer::from_blob(whole.to_blob()).encode("abc"), (std::vector<int32_t>{258}));
+}
+
+}  // namespace
+}  // namespace taihri::tok::test
