@@ -1,22 +1,25 @@
 // Load time of a full-size model file from a warm page cache: mapping plus every header, index
-// and bounds check. The tensors are holes of a sparse file, since opening never reads them.
+// and bounds check, and the embedded Qwen3 tokenizer. The tensors are holes of a sparse file, since opening never reads them.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 
 #include "runtime/model_file.h"
 #include "runtime/model_layout.h"
+#include "tokenizer/tokenizer.h"
 #include "weights_tools/model_writer.h"
 #include "weights_tools/presets.h"
 
 namespace {
 
 std::string sparse_model(const std::string& preset) {
-  auto path = std::filesystem::temp_directory_path() / ("taihri_bench_" + preset + ".taihri");
+  auto path = std::filesystem::temp_directory_path() / ("taihri_bench_v1_" + preset + ".taihri");
   if (std::filesystem::exists(path)) return path.string();
   taihri::ModelConfig config = taihri::preset_config(preset);
   taihri::ModelWriter w = taihri::ModelWriter::to_file(path.string());
-  w.begin(config, {});
+  std::vector<uint8_t> blob =
+      taihri::tok::Tokenizer::from_json_file(std::string(TAIHRI_SHARED_DIR) + "/tokenizer/tokenizer.json").to_blob();
+  w.begin(config, blob);
   for (const auto& spec : taihri::expected_tensors(config)) {
     bool vector = spec.shape.size() == 1;
     w.add_zero_tensor(spec.name, vector ? taihri::DType::F32 : taihri::DType::BF16, spec.shape);
@@ -33,7 +36,8 @@ void BM_ModelFileOpen(benchmark::State& state, const std::string& preset) {
     taihri::ModelFile f = taihri::ModelFile::open(path);
     tensors = f.tensors().size();
     bytes = f.file_size();
-    benchmark::DoNotOptimize(f.config().text.hidden_size);
+    taihri::tok::Tokenizer tokenizer = taihri::tok::Tokenizer::from_blob(f.tokenizer_section());
+    benchmark::DoNotOptimize(tokenizer.size());
   }
   state.counters["tensors"] = double(tensors);
   state.counters["file_GB"] = double(bytes) / 1e9;
