@@ -1,0 +1,172 @@
+#include "kernels/dispatch.h"
+
+#include <atomic>
+#include <cstdlib>
+#include <mutex>
+
+#include "kernels/cpu_features.h"
+#include "kernels/kernel_table.h"
+#include "taihri/error.h"
+
+namespace taihri::kernels {
+namespace {
+
+constexpr Isa kAllIsas[] = {Isa::Generic, Isa::Avx2,  Isa::Avx512,  Isa::Avx512Vnni,
+                            Isa::Avx512Bf16, Isa::Neon, Isa::Dotprod, Isa::I8mm};
+
+KernelTable make_table(Isa isa) {
+  KernelTable t;
+  t.isa = isa;
+  auto set = [&](WeightFormat f, TileFn fn, const char* name) {
+    t.tile[int(f)] = fn;
+    t.tile_name[int(f)] = name;
+  };
+  set(WeightFormat::F32, generic::f32_tile, "generic");
+  set(WeightFormat::BF16, generic::bf16_tile, "generic");
+  set(WeightFormat::Q8_0, generic::q8_tile, "generic");
+  set(WeightFormat::Q4_0, generic::q4_tile, "generic");
+  t.quantize = generic::quantize_rows;
+  t.quantize_name = "generic";
+#if defined(__x86_64__)
+  if (isa >= Isa::Avx2 && isa <= Isa::Avx512Bf16) {
+    set(WeightFormat::F32, avx2::f32_tile, "avx2 fma 4x16");
+    set(WeightFormat::BF16, avx2::bf16_tile, "avx2 bf16->f32 fma 4x16");
+    set(WeightFormat::Q8_0, avx2::q8_tile, "avx2 maddubs (sign trick) 2x8");
+    set(WeightFormat::Q4_0, avx2::q4_tile, "avx2 maddubs 2x8");
+    t.quantize = avx2::quantize_rows;
+    t.quantize_name = "avx2";
+  }
+  if (isa >= Isa::Avx512 && isa <= Isa::Avx512Bf16) {
+    set(WeightFormat::F32, avx512::f32_tile, "avx512 fma 4x32");
+    set(WeightFormat::BF16, avx512::bf16_tile, "avx512 bf16->f32 fma 4x32");
+    set(WeightFormat::Q8_0, avx512::q8_tile, "avx512bw maddubs (sign trick) 4x32");
+    set(WeightFormat::Q4_0, avx512::q4_tile, "avx512bw maddubs 4x32");
+    t.quantize = avx512::quantize_rows;
+    t.quantize_name = "avx512";
+  }
+  if (isa >= Isa::Avx512Vnni && isa <= Isa::Avx512Bf16) {
+    set(WeightFormat::Q8_0, avx512vnni::q8_tile, "avx512vnni vpdpbusd 4x32");
+    set(WeightFormat::Q4_0, avx512vnni::q4_tile, "avx512vnni vpdpbusd 4x32");
+  }
+  if (isa == Isa::Avx512Bf16) {
+    set(WeightFormat::BF16, avx512bf16::bf16_tile, "avx512bf16 vdpbf16ps 4x32 (bf16 activations)");
+    t.bf16_wants_bf16_activations = true;
+  }
+#endif
+  return t;
+}
+
+bool cpu_runs(Isa isa) {
+  const CpuFeatures& f = cpu_features();
+  switch (isa) {
+    case Isa::Generic: return true;
+#if defined(__x86_64__)
+    case Isa::Avx2: return f.avx2;
+    case Isa::Avx512: return f.avx512;
+    case Isa::Avx512Vnni: return f.avx512vnni;
+    case Isa::Avx512Bf16: return f.avx512vnni && f.avx512bf16;
+#endif
+    default: return false;  // not compiled into this binary's architecture
+  }
+}
+
+struct Active {
+  std::mutex mu;
+  std::atomic<const KernelTable*> table{nullptr};
+  KernelTable tables[std::size(kAllIsas)];
+};
+
+Active& active() {
+  static Active a;
+  return a;
+}
+
+const KernelTable* table_for(Isa isa) {
+  Active& a = active();
+  KernelTable& t = a.tables[int(isa)];
+  if (!t.quantize) t = make_table(isa);
+  return &t;
+}
+
+void check_supported(Isa isa) {
+  if (!isa_supported(isa)) {
+    std::string have;
+    for (Isa s : supported_isas()) have += std::string(have.empty() ? "" : ", ") + isa_name(s);
+    throw Error(std::string("kernel ISA '") + isa_name(isa) +
+                "' is not supported by this CPU or build (supported: " + have + ")");
+  }
+}
+
+}  // namespace
+
+const char* isa_name(Isa isa) {
+  switch (isa) {
+    case Isa::Generic: return "generic";
+    case Isa::Avx2: return "avx2";
+    case Isa::Avx512: return "avx512";
+    case Isa::Avx512Vnni: return "avx512vnni";
+    case Isa::Avx512Bf16: return "avx512bf16";
+    case Isa::Neon: return "neon";
+    case Isa::Dotprod: return "dotprod";
+    case Isa::I8mm: return "i8mm";
+  }
+  return "?";
+}
+
+Isa parse_isa(std::string_view name) {
+  for (Isa isa : kAllIsas) {
+    if (name == isa_name(isa)) return isa;
+  }
+  throw Error("unknown kernel ISA '" + std::string(name) +
+              "' (expected generic, avx2, avx512, avx512vnni, avx512bf16, neon, dotprod or i8mm)");
+}
+
+bool isa_supported(Isa isa) { return cpu_runs(isa); }
+
+std::vector<Isa> supported_isas() {
+  std::vector<Isa> out;
+  for (Isa isa : kAllIsas) {
+    if (isa_supported(isa)) out.push_back(isa);
+  }
+  return out;
+}
+
+Isa best_isa() { return supported_isas().back(); }
+
+const KernelTable& active_kernels() {
+  Active& a = active();
+  if (const KernelTable* t = a.table.load(std::memory_order_acquire)) return *t;
+  std::lock_guard lock(a.mu);
+  if (const KernelTable* t = a.table.load(std::memory_order_relaxed)) return *t;
+  Isa isa = best_isa();
+  if (const char* forced = std::getenv("TAIHRI_ISA"); forced && *forced) {
+    isa = parse_isa(forced);
+    check_supported(isa);
+  }
+  const KernelTable* t = table_for(isa);
+  a.table.store(t, std::memory_order_release);
+  return *t;
+}
+
+Isa active_isa() { return active_kernels().isa; }
+
+void set_isa(Isa isa) {
+  check_supported(isa);
+  Active& a = active();
+  std::lock_guard lock(a.mu);
+  a.table.store(table_for(isa), std::memory_order_release);
+}
+
+std::string describe_kernels() {
+  const KernelTable& t = active_kernels();
+  std::string s = std::string("kernels: isa ") + isa_name(t.isa) + " (cpu: " +
+                  describe(cpu_features()) + ")";
+  for (WeightFormat f : {WeightFormat::F32, WeightFormat::BF16, WeightFormat::Q8_0,
+                         WeightFormat::Q4_0}) {
+    s += std::string("\n  matmul ") + format_name(f) + ": " + t.tile_name[int(f)];
+  }
+  s += std::string("\n  activation quantization: ") + t.quantize_name;
+  return s;
+}
+
+}  // namespace taihri::kernels

@@ -1,0 +1,190 @@
+#include "kernels/formats.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "kernels/ops.h"
+#include "taihri/error.h"
+
+namespace taihri::kernels {
+
+const char* format_name(WeightFormat format) {
+  switch (format) {
+    case WeightFormat::F32: return "f32";
+    case WeightFormat::BF16: return "bf16";
+    case WeightFormat::Q8_0: return "q8_0";
+    case WeightFormat::Q4_0: return "q4_0";
+  }
+  return "?";
+}
+
+uint64_t rows16_group_bytes(WeightFormat format, int64_t K) {
+  const uint64_t blocks = uint64_t(q_blocks(K));
+  switch (format) {
+    case WeightFormat::F32: return uint64_t(K) * kGroupRows * 4;
+    case WeightFormat::BF16: return uint64_t((K + 1) / 2) * kGroupRows * 4;
+    case WeightFormat::Q8_0: return blocks * (kGroupRows * 2 + kGroupRows * kQBlock);
+    case WeightFormat::Q4_0: return blocks * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
+  }
+  return 0;
+}
+
+uint64_t packed_bytes(WeightFormat format, uint32_t layout, uint32_t layout_param, int64_t N,
+                      int64_t K) {
+  if (N < 0 || K < 0) throw Error("packed_bytes: negative shape");
+  if (layout == kLayoutRowMajor) {
+    if (layout_param != 0) throw Error("row-major layout takes no layout_param");
+    const uint64_t n = uint64_t(N);
+    switch (format) {
+      case WeightFormat::F32: return n * uint64_t(K) * 4;
+      case WeightFormat::BF16: return n * uint64_t(K) * 2;
+      case WeightFormat::Q8_0: return n * uint64_t(q_blocks(K)) * sizeof(BlockQ8_0);
+      case WeightFormat::Q4_0: return n * uint64_t(q_blocks(K)) * sizeof(BlockQ4_0);
+    }
+  }
+  if (layout == kLayoutRows16) {
+    if (layout_param != kGroupRows) {
+      throw Error("layout rows16 needs layout_param 16, got " + std::to_string(layout_param));
+    }
+    return uint64_t(row_groups(N)) * rows16_group_bytes(format, K);
+  }
+  throw Error("unknown tensor layout " + std::to_string(layout));
+}
+
+void quantize_row_q8_0(const float* x, int64_t K, BlockQ8_0* out) {
+  for (int64_t b = 0; b < q_blocks(K); ++b) {
+    const int64_t k0 = b * kQBlock, n = std::min(kQBlock, K - k0);
+    float amax = 0.0f;
+    for (int64_t i = 0; i < n; ++i) amax = std::max(amax, std::fabs(x[k0 + i]));
+    // Quantize against the scale as stored (f16), so dequantization reproduces the rounding.
+    out[b].d = f32_to_f16(amax / 127.0f);
+    const float d = f16_to_f32(out[b].d);
+    const float id = d != 0.0f ? 1.0f / d : 0.0f;
+    for (int64_t i = 0; i < kQBlock; ++i) {
+      const float v = i < n ? std::nearbyint(x[k0 + i] * id) : 0.0f;
+      out[b].q[i] = int8_t(std::clamp(v, -127.0f, 127.0f));
+    }
+  }
+}
+
+void dequantize_row_q8_0(const BlockQ8_0* in, int64_t K, float* out) {
+  for (int64_t k = 0; k < K; ++k) {
+    const BlockQ8_0& blk = in[k / kQBlock];
+    out[k] = float(blk.q[k % kQBlock]) * f16_to_f32(blk.d);
+  }
+}
+
+void quantize_row_q4_0(const float* x, int64_t K, BlockQ4_0* out) {
+  for (int64_t b = 0; b < q_blocks(K); ++b) {
+    const int64_t k0 = b * kQBlock, n = std::min(kQBlock, K - k0);
+    // The element of largest magnitude maps to -8 exactly, so the asymmetric int4 range
+    // [-8, 7] is used in full on that side.
+    float extreme = 0.0f;
+    for (int64_t i = 0; i < n; ++i) {
+      if (std::fabs(x[k0 + i]) > std::fabs(extreme)) extreme = x[k0 + i];
+    }
+    out[b].d = f32_to_f16(extreme / -8.0f);
+    const float d = f16_to_f32(out[b].d);
+    const float id = d != 0.0f ? 1.0f / d : 0.0f;
+    uint8_t nib[kQBlock];
+    for (int64_t i = 0; i < kQBlock; ++i) {
+      const float v = i < n ? std::nearbyint(x[k0 + i] * id) : 0.0f;
+      nib[i] = uint8_t(std::clamp(v, -8.0f, 7.0f) + 8.0f);
+    }
+    for (int j = 0; j < 16; ++j) out[b].q[j] = uint8_t(nib[j] | (nib[j + 16] << 4));
+  }
+}
+
+void dequantize_row_q4_0(const BlockQ4_0* in, int64_t K, float* out) {
+  for (int64_t k = 0; k < K; ++k) {
+    const BlockQ4_0& blk = in[k / kQBlock];
+    const int i = int(k % kQBlock);
+    const int nib = i < 16 ? (blk.q[i] & 0xF) : (blk.q[i - 16] >> 4);
+    out[k] = float(nib - 8) * f16_to_f32(blk.d);
+  }
+}
+
+namespace {
+
+constexpr uint16_t kZeroHalf = 0;
+
+// Visits every (row, k) slot of the packed layout with its plain counterpart; `write` packs when
+// true and unpacks otherwise, so both directions share one description of the layout.
+void convert_rows16(WeightFormat format, uint8_t* packed, int64_t N, int64_t K, void* plain,
+                    bool write) {
+  const uint64_t gbytes = rows16_group_bytes(format, K);
+  const int64_t blocks = q_blocks(K);
+  for (int64_t g = 0; g < row_groups(N); ++g) {
+    uint8_t* grp = packed + g * gbytes;
+    for (int64_t r = 0; r < kGroupRows; ++r) {
+      const int64_t n = g * kGroupRows + r;
+      const bool real = n < N;
+      switch (format) {
+        case WeightFormat::F32: {
+          float* row = static_cast<float*>(plain) + n * K;
+          for (int64_t k = 0; k < K; ++k) {
+            float* slot = reinterpret_cast<float*>(grp) + k * kGroupRows + r;
+            if (write) *slot = real ? row[k] : 0.0f;
+            else if (real) row[k] = *slot;
+          }
+          break;
+        }
+        case WeightFormat::BF16: {
+          uint16_t* row = static_cast<uint16_t*>(plain) + n * K;
+          for (int64_t k = 0; k < (K + 1) / 2 * 2; ++k) {
+            uint16_t* slot = reinterpret_cast<uint16_t*>(grp) + (k / 2) * kGroupRows * 2 + r * 2 + k % 2;
+            if (write) *slot = real && k < K ? row[k] : 0;
+            else if (real && k < K) row[k] = *slot;
+          }
+          break;
+        }
+        case WeightFormat::Q8_0: {
+          BlockQ8_0* row = static_cast<BlockQ8_0*>(plain) + n * blocks;
+          for (int64_t b = 0; b < blocks; ++b) {
+            uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock);
+            uint16_t* scale = reinterpret_cast<uint16_t*>(blk) + r;
+            if (write) std::memcpy(scale, real ? &row[b].d : &kZeroHalf, 2);
+            else if (real) std::memcpy(&row[b].d, scale, 2);
+            for (int i = 0; i < kQBlock; ++i) {
+              uint8_t* slot = blk + kGroupRows * 2 + (i / 4) * 64 + r * 4 + i % 4;
+              if (write) *slot = uint8_t((real ? row[b].q[i] : 0) + 128);
+              else if (real) row[b].q[i] = int8_t(int(*slot) - 128);
+            }
+          }
+          break;
+        }
+        case WeightFormat::Q4_0: {
+          BlockQ4_0* row = static_cast<BlockQ4_0*>(plain) + n * blocks;
+          for (int64_t b = 0; b < blocks; ++b) {
+            uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
+            uint16_t* scale = reinterpret_cast<uint16_t*>(blk) + r;
+            if (write) std::memcpy(scale, real ? &row[b].d : &kZeroHalf, 2);
+            else if (real) std::memcpy(&row[b].d, scale, 2);
+            // Plain byte j holds elements j and j+16; packed chunk c (0..3), byte b4 holds
+            // elements 4c+b4 and 16+4c+b4: the same pairing, only the byte order differs.
+            for (int j = 0; j < 16; ++j) {
+              uint8_t* slot = blk + kGroupRows * 2 + (j / 4) * 64 + r * 4 + j % 4;
+              if (write) *slot = real ? row[b].q[j] : 0x88;
+              else if (real) row[b].q[j] = *slot;
+            }
+          }
+          break;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void pack_rows16(WeightFormat format, const void* plain, int64_t N, int64_t K, uint8_t* out) {
+  convert_rows16(format, out, N, K, const_cast<void*>(plain), true);
+}
+
+void unpack_rows16(WeightFormat format, const uint8_t* packed, int64_t N, int64_t K, void* plain) {
+  convert_rows16(format, const_cast<uint8_t*>(packed), N, K, plain, false);
+}
+
+}  // namespace taihri::kernels

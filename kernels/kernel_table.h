@@ -1,0 +1,89 @@
+// Internal: the function table behind the ISA-independent entry points, and the functions each
+// ISA file exports into it. Only kernels/*.cpp include this.
+#pragma once
+
+#include <cstdint>
+
+#include "kernels/dispatch.h"
+#include "kernels/formats.h"
+
+namespace taihri::kernels {
+
+// Activations of one matmul call in every form a kernel may read. Row m of `q` starts at
+// m * blocks * 32; `d` and `sum` (the block's scale and the sum of its int8 values, which the
+// unsigned-weight dot products subtract) at m * blocks.
+struct PreparedActivations {
+  int64_t rows = 0, K = 0, blocks = 0;
+  const float* x = nullptr;              // [rows, K]
+  const int8_t* q = nullptr;
+  const float* d = nullptr;
+  const int32_t* sum = nullptr;
+  const uint32_t* x_bf16_pairs = nullptr;  // [rows, ceil(K/2)], {bf16 x[2i], bf16 x[2i+1]}
+};
+
+// Computes out[m, g*16 + r] for m < mr (<= kTileRows) and g < ng (<= kTileGroups) over the full
+// K: rows m0.. of the activations against packed groups `groups[g]` (rows16 layout). `out` has
+// row stride ld. Any tile of the output can be computed, so threading is tiling.
+inline constexpr int kTileRows = 4;
+inline constexpr int kTileGroups = 2;
+using TileFn = void (*)(const PreparedActivations& a, int64_t m0, int mr,
+                        const uint8_t* const* groups, int ng, float* out, int64_t ld);
+// Quantizes rows of x [rows, K] to int8 per block of 32 (see PreparedActivations).
+using QuantizeFn = void (*)(const float* x, int64_t rows, int64_t K, int8_t* q, float* d,
+                            int32_t* sum);
+
+struct KernelTable {
+  Isa isa = Isa::Generic;
+  TileFn tile[4] = {};  // indexed by WeightFormat
+  const char* tile_name[4] = {};
+  QuantizeFn quantize = nullptr;
+  const char* quantize_name = nullptr;
+  bool bf16_wants_bf16_activations = false;
+};
+
+const KernelTable& active_kernels();
+
+// Calls fn.template operator()<MR, NG>() for the run-time tile shape, so each ISA file writes its
+// register tile once as a template over the shape.
+template <class Fn>
+inline void with_tile_shape(int mr, int ng, Fn&& fn) {
+  auto rows = [&]<int NG>() {
+    switch (mr) {
+      case 1: fn.template operator()<1, NG>(); break;
+      case 2: fn.template operator()<2, NG>(); break;
+      case 3: fn.template operator()<3, NG>(); break;
+      default: fn.template operator()<4, NG>(); break;
+    }
+  };
+  if (ng == 2) rows.template operator()<2>();
+  else rows.template operator()<1>();
+}
+
+#define TAIHRI_KERNEL_EXPORTS                                                                     \
+  void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,    \
+               int ng, float* out, int64_t ld);                                                   \
+  void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,    \
+               int ng, float* out, int64_t ld);                                                   \
+  void f32_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,   \
+                int ng, float* out, int64_t ld);                                                  \
+  void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,  \
+                 int ng, float* out, int64_t ld);                                                 \
+  void quantize_rows(const float* x, int64_t rows, int64_t K, int8_t* q, float* d, int32_t* sum);
+
+namespace generic { TAIHRI_KERNEL_EXPORTS }
+#if defined(__x86_64__)
+namespace avx2 { TAIHRI_KERNEL_EXPORTS }
+namespace avx512 { TAIHRI_KERNEL_EXPORTS }
+namespace avx512vnni {
+void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+}  // namespace avx512vnni
+namespace avx512bf16 {
+void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+               int ng, float* out, int64_t ld);
+}  // namespace avx512bf16
+#endif
+
+}  // namespace taihri::kernels

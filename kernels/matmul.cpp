@@ -1,0 +1,225 @@
+#include "kernels/matmul.h"
+
+#include <algorithm>
+#include <string>
+
+#include "kernels/kernel_table.h"
+#include "kernels/ops.h"
+#include "kernels/thread_pool.h"
+#include "taihri/error.h"
+
+namespace taihri::kernels {
+
+PackedWeight PackedWeight::view(WeightFormat format, int64_t N, int64_t K, const void* data,
+                                uint64_t bytes) {
+  const uint64_t want = packed_bytes(format, kLayoutRows16, kGroupRows, N, K);
+  if (bytes != want || N <= 0 || K <= 0) {
+    throw Error(std::string("packed ") + format_name(format) + " weight [" + std::to_string(N) +
+                ", " + std::to_string(K) + "] needs " + std::to_string(want) + " bytes, got " +
+                std::to_string(bytes));
+  }
+  PackedWeight w;
+  w.format_ = format;
+  w.N_ = N;
+  w.K_ = K;
+  w.data_ = static_cast<const uint8_t*>(data);
+  w.bytes_ = bytes;
+  w.group_bytes_ = rows16_group_bytes(format, K);
+  return w;
+}
+
+PackedWeight PackedWeight::pack(WeightFormat format, const void* plain, int64_t N, int64_t K) {
+  if (N <= 0 || K <= 0) throw Error("PackedWeight::pack: empty shape");
+  auto owned = std::make_shared<std::vector<uint8_t>>(
+      packed_bytes(format, kLayoutRows16, kGroupRows, N, K));
+  pack_rows16(format, plain, N, K, owned->data());
+  PackedWeight w = view(format, N, K, owned->data(), owned->size());
+  w.owned_ = std::move(owned);
+  return w;
+}
+
+PackedWeight PackedWeight::quantize(WeightFormat format, const float* w, int64_t N, int64_t K) {
+  const int64_t blocks = q_blocks(K);
+  switch (format) {
+    case WeightFormat::F32: return pack(format, w, N, K);
+    case WeightFormat::BF16: {
+      std::vector<uint16_t> plain(size_t(N * K));
+      for (size_t i = 0; i < plain.size(); ++i) plain[i] = f32_to_bf16(w[i]);
+      return pack(format, plain.data(), N, K);
+    }
+    case WeightFormat::Q8_0: {
+      std::vector<BlockQ8_0> plain(size_t(N * blocks));
+      for (int64_t n = 0; n < N; ++n) quantize_row_q8_0(w + n * K, K, &plain[size_t(n * blocks)]);
+      return pack(format, plain.data(), N, K);
+    }
+    case WeightFormat::Q4_0: {
+      std::vector<BlockQ4_0> plain(size_t(N * blocks));
+      for (int64_t n = 0; n < N; ++n) quantize_row_q4_0(w + n * K, K, &plain[size_t(n * blocks)]);
+      return pack(format, plain.data(), N, K);
+    }
+  }
+  throw Error("PackedWeight::quantize: unknown format");
+}
+
+void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K) {
+  M_ = M;
+  K_ = K;
+  const size_t blocks = size_t(q_blocks(K));
+  if (q_.size() < size_t(M) * blocks * kQBlock) q_.resize(size_t(M) * blocks * kQBlock);
+  if (d_.size() < size_t(M) * blocks) {
+    d_.resize(size_t(M) * blocks);
+    sum_.resize(size_t(M) * blocks);
+  }
+  active_kernels().quantize(x, M, K, q_.data(), d_.data(), sum_.data());
+}
+
+namespace {
+
+bool is_quantized(WeightFormat f) { return f == WeightFormat::Q8_0 || f == WeightFormat::Q4_0; }
+
+// Rows of activations handled per task in GEMM: big enough that a task's weight tile is reused
+// from L1/L2 many times, small enough that its activations stay in L2.
+constexpr int64_t kGemmRowChunk = 64;
+
+void apply_activation(Activation act, float* v, int64_t n) {
+  switch (act) {
+    case Activation::None:
+    case Activation::SiluMul: break;
+    case Activation::GeluTanh: gelu_tanh(v, n); break;
+    case Activation::GeluErf: gelu_erf(v, n); break;
+    case Activation::Silu: silu(v, n); break;
+  }
+}
+
+void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Epilogue& ep,
+         ThreadPool* pool) {
+  const KernelTable& t = active_kernels();
+  const TileFn tile = t.tile[int(w.format())];
+  const int64_t M = a.rows, N = w.rows();
+  const bool fused_gate = ep.act == Activation::SiluMul;
+  if (fused_gate && (N % (2 * kGroupRows)) != 0) {
+    throw Error("SiLU(gate)*up epilogue needs [gate; up] halves of a multiple of 16 rows, got N = " +
+                std::to_string(N));
+  }
+  const int64_t out_cols = fused_gate ? N / 2 : N;
+  const int64_t out_groups = row_groups(out_cols);
+  const int64_t up_offset = out_groups;  // group index of up row 0 when fused
+  const int threads = pool ? pool->size() : 1;
+
+  int64_t m_chunk, groups_per_task;
+  if (M <= kTileRows) {
+    // Decode: only the weights matter; enough tasks for the threads to balance.
+    m_chunk = M;
+    groups_per_task = std::max<int64_t>(2, out_groups / (int64_t(threads) * 8));
+  } else {
+    m_chunk = kGemmRowChunk;
+    groups_per_task = fused_gate ? 1 : kTileGroups;
+  }
+  const int64_t n_tasks_n = (out_groups + groups_per_task - 1) / groups_per_task;
+  const int64_t n_tasks = ((M + m_chunk - 1) / m_chunk) * n_tasks_n;
+
+  auto task = [&](int64_t task_id) {
+    const int64_t m_begin = (task_id / n_tasks_n) * m_chunk, m_end = std::min(M, m_begin + m_chunk);
+    const int64_t g_begin = (task_id % n_tasks_n) * groups_per_task;
+    const int64_t g_end = std::min(out_groups, g_begin + groups_per_task);
+    alignas(64) float buf[kTileRows * kTileGroups * kGroupRows];
+    constexpr int64_t ld = kTileGroups * kGroupRows;
+    for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
+      const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
+      for (int64_t g = g_begin; g < g_end;) {
+        const uint8_t* groups[kTileGroups];
+        int ng;
+        if (fused_gate) {
+          groups[0] = w.group(g);
+          groups[1] = w.group(g + up_offset);
+          ng = 2;
+        } else {
+          ng = int(std::min<int64_t>(kTileGroups, g_end - g));
+          for (int i = 0; i < ng; ++i) groups[i] = w.group(g + i);
+        }
+        tile(a, m0, mr, groups, ng, buf, ld);
+        const int64_t c0 = g * kGroupRows;
+        const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
+        for (int m = 0; m < mr; ++m) {
+          float* v = buf + m * ld;
+          if (ep.bias) {
+            for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
+            if (fused_gate) {
+              for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += ep.bias[out_cols + c0 + i];
+            }
+          }
+          if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
+          else apply_activation(ep.act, v, cols);
+          float* yr = y + (m0 + m) * out_cols + c0;
+          if (ep.residual) {
+            const float* rr = ep.residual + (m0 + m) * out_cols + c0;
+            for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
+          } else {
+            std::copy(v, v + cols, yr);
+          }
+        }
+        g += fused_gate ? 1 : ng;
+      }
+    }
+  };
+  if (pool) pool->parallel_for(n_tasks, task);
+  else for (int64_t i = 0; i < n_tasks; ++i) task(i);
+}
+
+}  // namespace
+
+void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
+            const Epilogue& epilogue, ThreadPool* pool) {
+  if (K != w.cols()) {
+    throw Error("matmul: activations have " + std::to_string(K) + " columns, weight has " +
+                std::to_string(w.cols()));
+  }
+  if (M <= 0) return;
+  if (is_quantized(w.format())) {
+    thread_local QuantizedActivations scratch;
+    scratch.quantize(x, M, K);
+    matmul(scratch, w, y, epilogue, pool);
+    return;
+  }
+  PreparedActivations a;
+  a.rows = M;
+  a.K = K;
+  a.x = x;
+  if (w.format() == WeightFormat::BF16 && active_kernels().bf16_wants_bf16_activations) {
+    thread_local std::vector<uint32_t> pairs;
+    const int64_t np = (K + 1) / 2;
+    if (pairs.size() < size_t(M * np)) pairs.resize(size_t(M * np));
+    for (int64_t m = 0; m < M; ++m) {
+      for (int64_t i = 0; i < np; ++i) {
+        const uint32_t lo = f32_to_bf16(x[m * K + 2 * i]);
+        const uint32_t hi = 2 * i + 1 < K ? f32_to_bf16(x[m * K + 2 * i + 1]) : 0;
+        pairs[size_t(m * np + i)] = lo | (hi << 16);
+      }
+    }
+    a.x_bf16_pairs = pairs.data();
+  }
+  run(a, w, y, epilogue, pool);
+}
+
+void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
+            const Epilogue& epilogue, ThreadPool* pool) {
+  if (!is_quantized(w.format())) {
+    throw Error(std::string("matmul: quantized activations need a q8_0/q4_0 weight, got ") +
+                format_name(w.format()));
+  }
+  if (x.cols() != w.cols()) {
+    throw Error("matmul: activations have " + std::to_string(x.cols()) + " columns, weight has " +
+                std::to_string(w.cols()));
+  }
+  if (x.rows() <= 0) return;
+  PreparedActivations a;
+  a.rows = x.rows();
+  a.K = x.cols();
+  a.blocks = x.blocks();
+  a.q = x.q();
+  a.d = x.scales();
+  a.sum = x.sums();
+  run(a, w, y, epilogue, pool);
+}
+
+}  // namespace taihri::kernels

@@ -1,0 +1,91 @@
+// ISA-independent matrix products y[M, N] = x[M, K] · W[N, K]^T with a fused epilogue, for
+// packed f32, bf16, q8_0 and q4_0 weights (kernels/formats.h, layout rows16). The kernel behind
+// each call is the active one of kernels/dispatch.h; work is split into output tiles over the
+// given thread pool (none: the calling thread only).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "kernels/formats.h"
+
+namespace taihri::kernels {
+
+class ThreadPool;
+
+// A [N, K] weight in the rows16 layout, either owned or a view of bytes owned elsewhere (a
+// mapped model file). Copies share the owned bytes.
+class PackedWeight {
+ public:
+  PackedWeight() = default;
+  // Checks that `bytes` is exactly packed_bytes(format, rows16, N, K); throws taihri::Error.
+  static PackedWeight view(WeightFormat format, int64_t N, int64_t K, const void* data,
+                           uint64_t bytes);
+  // Plain row-major data of the format (f32 values, bf16 bits, or plain q blocks).
+  static PackedWeight pack(WeightFormat format, const void* plain, int64_t N, int64_t K);
+  // Converts f32 weights to the format (reference quantizers of formats.h), then packs.
+  static PackedWeight quantize(WeightFormat format, const float* w, int64_t N, int64_t K);
+
+  WeightFormat format() const { return format_; }
+  int64_t rows() const { return N_; }
+  int64_t cols() const { return K_; }
+  int64_t groups() const { return row_groups(N_); }
+  const uint8_t* data() const { return data_; }
+  uint64_t bytes() const { return bytes_; }
+  const uint8_t* group(int64_t g) const { return data_ + uint64_t(g) * group_bytes_; }
+
+ private:
+  WeightFormat format_ = WeightFormat::F32;
+  int64_t N_ = 0, K_ = 0;
+  const uint8_t* data_ = nullptr;
+  uint64_t bytes_ = 0, group_bytes_ = 0;
+  std::shared_ptr<std::vector<uint8_t>> owned_;
+};
+
+// x [M, K] quantized to int8 per row and block of 32 (scale = max|x| / 127, round to nearest
+// even), with each block's sum. Quantize once and reuse it for every weight reading the same
+// input (q, k and v; gate and up). Storage only grows, so a reused object stops allocating.
+class QuantizedActivations {
+ public:
+  void quantize(const float* x, int64_t M, int64_t K);
+  int64_t rows() const { return M_; }
+  int64_t cols() const { return K_; }
+  int64_t blocks() const { return q_blocks(K_); }
+  const int8_t* q() const { return q_.data(); }
+  const float* scales() const { return d_.data(); }
+  const int32_t* sums() const { return sum_.data(); }
+
+ private:
+  int64_t M_ = 0, K_ = 0;
+  std::vector<int8_t> q_;
+  std::vector<float> d_;
+  std::vector<int32_t> sum_;
+};
+
+enum class Activation {
+  None,
+  GeluTanh,
+  GeluErf,
+  Silu,
+  // The weight holds [gate; up] (N = 2H rows, H a multiple of 16) and y [M, H] gets
+  // silu(gate + bias[:H]) * (up + bias[H:]).
+  SiluMul,
+};
+
+// y = act(x·W^T + bias) + residual. bias has N values; residual is [M, cols of y] and may be y
+// itself (in-place residual add).
+struct Epilogue {
+  const float* bias = nullptr;
+  Activation act = Activation::None;
+  const float* residual = nullptr;
+};
+
+// f32 activations; q8_0/q4_0 weights quantize x on the fly (into a per-thread buffer).
+void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
+            const Epilogue& epilogue = {}, ThreadPool* pool = nullptr);
+// Pre-quantized activations, for q8_0/q4_0 weights.
+void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
+            const Epilogue& epilogue = {}, ThreadPool* pool = nullptr);
+
+}  // namespace taihri::kernels

@@ -1,0 +1,113 @@
+// The q8_0/q4_0 tile kernel for 512-bit vectors, shared by the AVX-512BW and AVX-512 VNNI files:
+// each instantiates it with its own byte dot product. Included only by *__avx512*.cpp; everything
+// is in an anonymous namespace so no instantiation is shared between files built with different
+// ISA flags.
+#pragma once
+
+#include <immintrin.h>
+
+#include <cstring>
+
+#include "kernels/kernel_table.h"
+
+namespace taihri::kernels {
+namespace {
+
+inline __m512i broadcast4(const int8_t* p) {
+  int32_t v;
+  std::memcpy(&v, p, 4);
+  return _mm512_set1_epi32(v);
+}
+
+// Dot::add(acc, w, x) adds, per 32-bit lane, the 4 products of unsigned weight bytes w and
+// signed activation bytes x; Dot::q8_offset is what the q8 weight bytes carry above the signed
+// value after Dot::q8_weights (128 for raw storage, 0 when Dot re-signs them).
+//
+// Register tile: MR activation rows x NG groups of 16 rows. Per block of 32 k: 8 (q8) or 4 (q4)
+// 64-byte weight loads feed MR*NG*8 dot products; the int32 block sums then go to the f32
+// accumulators with the block's two scales, exactly as in the generic twin.
+template <class Dot, bool kQ4, int MR, int NG>
+void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const* groups,
+                  float* out, int64_t ld) {
+  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int32_t kOffset = kQ4 ? 8 : Dot::q8_offset;
+  const int64_t blocks = a.blocks;
+  const int8_t* xq[MR];
+  const float* xd[MR];
+  const int32_t* xs[MR];
+  for (int m = 0; m < MR; ++m) {
+    xq[m] = a.q + (m0 + m) * blocks * kQBlock;
+    xd[m] = a.d + (m0 + m) * blocks;
+    xs[m] = a.sum + (m0 + m) * blocks;
+  }
+  __m512 acc[MR][NG];
+  for (int m = 0; m < MR; ++m) {
+    for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_setzero_ps();
+  }
+  const __m512i low4 = _mm512_set1_epi8(0x0F);
+  for (int64_t b = 0; b < blocks; ++b) {
+    const uint8_t* blk[NG];
+    for (int g = 0; g < NG; ++g) {
+      blk[g] = groups[g] + b * kBlockBytes;
+      _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes), _MM_HINT_T0);
+    }
+    __m512i isum[MR][NG];
+    for (int m = 0; m < MR; ++m) {
+      const __m512i init = _mm512_set1_epi32(-kOffset * xs[m][b]);
+      for (int g = 0; g < NG; ++g) isum[m][g] = init;
+    }
+    const int8_t* xb[MR];
+    for (int m = 0; m < MR; ++m) xb[m] = xq[m] + b * kQBlock;
+    if constexpr (kQ4) {
+      for (int j = 0; j < 4; ++j) {
+        __m512i wlo[NG], whi[NG];
+        for (int g = 0; g < NG; ++g) {
+          const __m512i packed = _mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64);
+          wlo[g] = _mm512_and_si512(packed, low4);
+          whi[g] = _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
+        }
+        for (int m = 0; m < MR; ++m) {
+          const __m512i xlo = broadcast4(xb[m] + 4 * j), xhi = broadcast4(xb[m] + 16 + 4 * j);
+          for (int g = 0; g < NG; ++g) {
+            isum[m][g] = Dot::add(isum[m][g], wlo[g], xlo);
+            isum[m][g] = Dot::add(isum[m][g], whi[g], xhi);
+          }
+        }
+      }
+    } else {
+      for (int j = 0; j < 8; ++j) {
+        __m512i w[NG];
+        for (int g = 0; g < NG; ++g) {
+          w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64));
+        }
+        for (int m = 0; m < MR; ++m) {
+          const __m512i x = broadcast4(xb[m] + 4 * j);
+          for (int g = 0; g < NG; ++g) isum[m][g] = Dot::add_q8(isum[m][g], w[g], x);
+        }
+      }
+    }
+    __m512 wscale[NG];
+    for (int g = 0; g < NG; ++g) {
+      wscale[g] = _mm512_cvtph_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk[g])));
+    }
+    for (int m = 0; m < MR; ++m) {
+      const __m512 xscale = _mm512_set1_ps(xd[m][b]);
+      for (int g = 0; g < NG; ++g) {
+        acc[m][g] = _mm512_fmadd_ps(_mm512_cvtepi32_ps(isum[m][g]),
+                                    _mm512_mul_ps(wscale[g], xscale), acc[m][g]);
+      }
+    }
+  }
+  for (int m = 0; m < MR; ++m) {
+    for (int g = 0; g < NG; ++g) _mm512_storeu_ps(out + m * ld + g * kGroupRows, acc[m][g]);
+  }
+}
+
+template <class Dot, bool kQ4>
+void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
+            float* out, int64_t ld) {
+  with_tile_shape(mr, ng, [&]<int MR, int NG>() { q_tile_fixed<Dot, kQ4, MR, NG>(a, m0, groups, out, ld); });
+}
+
+}  // namespace
+}  // namespace taihri::kernels

@@ -1,0 +1,54 @@
+// A small fixed thread pool for tiled kernels: parallel_for hands out task indices from one
+// atomic counter (dynamic claiming balances uneven tiles and busy cores), the calling thread
+// works too, and idle workers spin briefly before sleeping so back-to-back decode matmuls do
+// not pay a futex wake each.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <thread>
+#include <type_traits>
+#include <vector>
+
+namespace taihri::kernels {
+
+// Physical cores (SMT siblings counted once), from sysfs; falls back to the logical count.
+int physical_core_count();
+
+class ThreadPool {
+ public:
+  // threads <= 0 means physical_core_count(). The caller counts as one of the threads.
+  explicit ThreadPool(int threads = 0);
+  ~ThreadPool();
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+
+  int size() const { return int(workers_.size()) + 1; }
+
+  // Calls fn(task) once for every task in [0, n) and returns when all have finished. Called
+  // from inside a task it runs the tasks serially on that thread.
+  template <class Fn>
+  void parallel_for(int64_t n, Fn&& fn) {
+    using F = std::remove_reference_t<Fn>;
+    run(n, [](void* ctx, int64_t task) { (*static_cast<F*>(ctx))(task); },
+        const_cast<void*>(static_cast<const void*>(&fn)));
+  }
+
+ private:
+  using TaskFn = void (*)(void* ctx, int64_t task);
+  void run(int64_t n, TaskFn fn, void* ctx);
+  void worker_loop();
+  void work_on_current_job();
+
+  std::vector<std::thread> workers_;
+  // The job being run; published by bumping generation_.
+  TaskFn job_fn_ = nullptr;
+  void* job_ctx_ = nullptr;
+  int64_t job_n_ = 0;
+  std::atomic<int64_t> next_task_{0};
+  std::atomic<int> busy_workers_{0};
+  std::atomic<uint32_t> generation_{0};
+  std::atomic<bool> stop_{false};
+};
+
+}  // namespace taihri::kernels

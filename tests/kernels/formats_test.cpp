@@ -1,0 +1,161 @@
+// Weight formats: quantize -> dequantize error limits on Gaussian and heavy-tailed data, the
+// rows16 packing round trip, packed sizes, and the activation quantizer of every ISA.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "kernels/dispatch.h"
+#include "kernels/formats.h"
+#include "kernels/matmul.h"
+#include "kernels/ops.h"
+#include "taihri/error.h"
+
+namespace taihri::kernels {
+namespace {
+
+// Gaussian, or Student-t with 3 degrees of freedom (LLM weights and activations have outlier
+// channels far beyond a Gaussian's tails).
+std::vector<float> sample(size_t n, bool heavy, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> normal(0.0f, 0.02f);
+  std::student_t_distribution<float> t3(3.0f);
+  std::vector<float> v(n);
+  for (float& x : v) x = heavy ? 0.02f * t3(rng) : normal(rng);
+  return v;
+}
+
+struct ErrorStats {
+  double rel_rms = 0;  // rms(error) / rms(x)
+};
+
+// Checks every element's error (gtest assertions need a void function) and reports the rms.
+template <class Block, class Quant, class Dequant>
+void check_row_format(const std::vector<float>& x, int64_t K, Quant quant, Dequant dequant,
+                      double step_fraction, ErrorStats* stats) {
+  const int64_t rows = int64_t(x.size()) / K, blocks = q_blocks(K);
+  std::vector<Block> q(static_cast<size_t>(blocks));
+  std::vector<float> back(static_cast<size_t>(K));
+  double err2 = 0, x2 = 0;
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* xr = x.data() + r * K;
+    quant(xr, K, q.data());
+    dequant(q.data(), K, back.data());
+    for (int64_t k = 0; k < K; ++k) {
+      const int64_t b0 = k / kQBlock * kQBlock, b1 = std::min(K, b0 + kQBlock);
+      float amax = 0;
+      for (int64_t i = b0; i < b1; ++i) amax = std::max(amax, std::fabs(xr[i]));
+      const float d = std::fabs(f16_to_f32(q[size_t(k / kQBlock)].d));
+      // Half a step, plus the f16 rounding of the scale at the block's extreme.
+      ASSERT_LE(std::fabs(back[size_t(k)] - xr[k]), step_fraction * d + amax * 1e-3f + 1e-12f);
+      err2 += double(back[size_t(k)] - xr[k]) * (back[size_t(k)] - xr[k]);
+      x2 += double(xr[k]) * xr[k];
+    }
+  }
+  stats->rel_rms = std::sqrt(err2 / x2);
+}
+
+TEST(Formats, Q8RoundTripErrorLimits) {
+  for (bool heavy : {false, true}) {
+    const int64_t K = 200;
+    const std::vector<float> x = sample(size_t(K * 50), heavy, 1);
+    ErrorStats s;
+    check_row_format<BlockQ8_0>(x, K, quantize_row_q8_0, dequantize_row_q8_0, 0.5, &s);
+    EXPECT_LT(s.rel_rms, heavy ? 0.02 : 0.01) << "heavy=" << heavy;
+  }
+}
+
+TEST(Formats, Q4RoundTripErrorLimits) {
+  for (bool heavy : {false, true}) {
+    const int64_t K = 200;
+    const std::vector<float> x = sample(size_t(K * 50), heavy, 2);
+    // The +7 side is one step short of the -8 side, so values there may lose a full step.
+    ErrorStats s;
+    check_row_format<BlockQ4_0>(x, K, quantize_row_q4_0, dequantize_row_q4_0, 1.0, &s);
+    EXPECT_LT(s.rel_rms, heavy ? 0.2 : 0.12) << "heavy=" << heavy;
+  }
+}
+
+TEST(Formats, PackedSizes) {
+  EXPECT_EQ(packed_bytes(WeightFormat::Q8_0, kLayoutRowMajor, 0, 3, 33), 3u * 2 * 34);
+  EXPECT_EQ(packed_bytes(WeightFormat::Q4_0, kLayoutRowMajor, 0, 3, 64), 3u * 2 * 18);
+  EXPECT_EQ(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 16, 17, 33), 2u * 2 * (32 + 512));
+  EXPECT_EQ(packed_bytes(WeightFormat::Q4_0, kLayoutRows16, 16, 16, 32), 32u + 256);
+  EXPECT_EQ(packed_bytes(WeightFormat::BF16, kLayoutRows16, 16, 1, 3), 2u * 16 * 4);
+  EXPECT_EQ(packed_bytes(WeightFormat::F32, kLayoutRows16, 16, 20, 3), 2u * 3 * 16 * 4);
+  // 4.5 and 8.5 bits per weight when the shape fills the blocks.
+  EXPECT_EQ(packed_bytes(WeightFormat::Q4_0, kLayoutRows16, 16, 2048, 2048) * 8, 2048u * 2048 * 9 / 2);
+  EXPECT_THROW(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 8, 16, 32), Error);
+  EXPECT_THROW(packed_bytes(WeightFormat::Q8_0, 7, 0, 16, 32), Error);
+  EXPECT_THROW(packed_bytes(WeightFormat::Q8_0, kLayoutRowMajor, 16, 16, 32), Error);
+}
+
+TEST(Formats, Rows16RoundTrip) {
+  const int64_t N = 37, K = 70, blocks = q_blocks(K);
+  const std::vector<float> x = sample(size_t(N * K), true, 3);
+  std::vector<uint8_t> packed(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 16, N, K));
+  {
+    std::vector<BlockQ8_0> plain(size_t(N * blocks)), back(plain.size());
+    for (int64_t n = 0; n < N; ++n) quantize_row_q8_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
+    pack_rows16(WeightFormat::Q8_0, plain.data(), N, K, packed.data());
+    unpack_rows16(WeightFormat::Q8_0, packed.data(), N, K, back.data());
+    EXPECT_EQ(0, std::memcmp(plain.data(), back.data(), plain.size() * sizeof(BlockQ8_0)));
+  }
+  {
+    std::vector<BlockQ4_0> plain(size_t(N * blocks)), back(plain.size());
+    for (int64_t n = 0; n < N; ++n) quantize_row_q4_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
+    packed.resize(packed_bytes(WeightFormat::Q4_0, kLayoutRows16, 16, N, K));
+    pack_rows16(WeightFormat::Q4_0, plain.data(), N, K, packed.data());
+    unpack_rows16(WeightFormat::Q4_0, packed.data(), N, K, back.data());
+    EXPECT_EQ(0, std::memcmp(plain.data(), back.data(), plain.size() * sizeof(BlockQ4_0)));
+  }
+  {
+    std::vector<float> back(x.size());
+    packed.resize(packed_bytes(WeightFormat::F32, kLayoutRows16, 16, N, K));
+    pack_rows16(WeightFormat::F32, x.data(), N, K, packed.data());
+    unpack_rows16(WeightFormat::F32, packed.data(), N, K, back.data());
+    EXPECT_EQ(x, back);
+  }
+  {
+    std::vector<uint16_t> plain(x.size()), back(x.size());
+    for (size_t i = 0; i < x.size(); ++i) plain[i] = f32_to_bf16(x[i]);
+    packed.resize(packed_bytes(WeightFormat::BF16, kLayoutRows16, 16, N, K));
+    pack_rows16(WeightFormat::BF16, plain.data(), N, K, packed.data());
+    unpack_rows16(WeightFormat::BF16, packed.data(), N, K, back.data());
+    EXPECT_EQ(plain, back);
+  }
+}
+
+TEST(ActivationQuantization, EveryIsaMatchesGeneric) {
+  const Isa saved = active_isa();
+  for (int64_t K : {1, 31, 32, 33, 100, 2048}) {
+    const int64_t M = 3;
+    std::vector<float> x = sample(size_t(M * K), true, uint32_t(K));
+    x[0] = 0.0f;
+    if (K >= 64) std::fill(x.begin() + 32, x.begin() + 64, 0.0f);  // an all-zero block
+    set_isa(Isa::Generic);
+    QuantizedActivations ref;
+    ref.quantize(x.data(), M, K);
+    const int64_t blocks = ref.blocks();
+    for (int64_t i = 0; i < M * blocks; ++i) {
+      int32_t s = 0;
+      for (int64_t j = 0; j < kQBlock; ++j) s += ref.q()[i * kQBlock + j];
+      ASSERT_EQ(ref.sums()[i], s);
+    }
+    for (Isa isa : supported_isas()) {
+      set_isa(isa);
+      QuantizedActivations q;
+      q.quantize(x.data(), M, K);
+      ASSERT_EQ(0, std::memcmp(q.q(), ref.q(), size_t(M * blocks * kQBlock))) << isa_name(isa) << " K=" << K;
+      ASSERT_EQ(0, std::memcmp(q.scales(), ref.scales(), size_t(M * blocks) * 4)) << isa_name(isa);
+      ASSERT_EQ(0, std::memcmp(q.sums(), ref.sums(), size_t(M * blocks) * 4)) << isa_name(isa);
+    }
+  }
+  set_isa(saved);
+}
+
+}  // namespace
+}  // namespace taihri::kernels

@@ -1,0 +1,267 @@
+// Matmul kernels: every ISA path this CPU runs against the generic twin (exactly for q8_0/q4_0,
+// within a magnitude-derived bound for f32/bf16), the generic path against an independent
+// double-precision reference, on awkward shapes (M = 1..7 and 64, K off the block, ragged N).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "kernels/dispatch.h"
+#include "kernels/formats.h"
+#include "kernels/matmul.h"
+#include "kernels/ops.h"
+#include "kernels/thread_pool.h"
+#include "taihri/error.h"
+
+namespace taihri::kernels {
+namespace {
+
+std::vector<float> random_values(size_t n, uint32_t seed, float scale = 1.0f) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> dist(0.0f, scale);
+  std::vector<float> v(n);
+  for (float& x : v) x = dist(rng);
+  return v;
+}
+
+// Restores the ISA the process started with, whatever a test switched to.
+class IsaGuard {
+ public:
+  IsaGuard() : saved_(active_isa()) {}
+  ~IsaGuard() { set_isa(saved_); }
+
+ private:
+  Isa saved_;
+};
+
+struct Shape {
+  int64_t N, K;
+};
+const Shape kShapes[] = {{16, 32}, {37, 50}, {70, 257}, {33, 96}, {48, 1}};
+const int64_t kRows[] = {1, 2, 3, 4, 7, 64};
+const WeightFormat kFormats[] = {WeightFormat::F32, WeightFormat::BF16, WeightFormat::Q8_0,
+                                 WeightFormat::Q4_0};
+
+bool is_integer(WeightFormat f) { return f == WeightFormat::Q8_0 || f == WeightFormat::Q4_0; }
+
+std::vector<float> run_matmul(const std::vector<float>& x, int64_t M, const PackedWeight& w,
+                              const Epilogue& ep = {}, ThreadPool* pool = nullptr) {
+  const int64_t cols = ep.act == Activation::SiluMul ? w.rows() / 2 : w.rows();
+  std::vector<float> y(size_t(M * cols), -1.0f);
+  matmul(x.data(), M, w.cols(), w, y.data(), ep, pool);
+  return y;
+}
+
+// sum_k |x[m,k]| * |w[n,k]| over the dequantized operands: the scale of the rounding error.
+std::vector<double> magnitudes(const std::vector<float>& x, const std::vector<float>& w, int64_t M,
+                               int64_t N, int64_t K) {
+  std::vector<double> out(size_t(M * N));
+  for (int64_t m = 0; m < M; ++m) {
+    for (int64_t n = 0; n < N; ++n) {
+      double s = 0;
+      for (int64_t k = 0; k < K; ++k) s += std::fabs(double(x[m * K + k]) * w[n * K + k]);
+      out[size_t(m * N + n)] = s;
+    }
+  }
+  return out;
+}
+
+TEST(Matmul, EveryIsaMatchesGeneric) {
+  IsaGuard guard;
+  for (WeightFormat f : kFormats) {
+    for (const Shape& s : kShapes) {
+      const std::vector<float> wf = random_values(size_t(s.N * s.K), 7);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), s.N, s.K);
+      for (int64_t M : kRows) {
+        const std::vector<float> x = random_values(size_t(M * s.K), 11 + uint32_t(M));
+        set_isa(Isa::Generic);
+        const std::vector<float> ref = run_matmul(x, M, w);
+        const std::vector<double> mag = magnitudes(x, wf, M, s.N, s.K);
+        for (Isa isa : supported_isas()) {
+          set_isa(isa);
+          const std::vector<float> y = run_matmul(x, M, w);
+          for (size_t i = 0; i < y.size(); ++i) {
+            SCOPED_TRACE(std::string(format_name(f)) + " " + isa_name(isa) + " M=" +
+                         std::to_string(M) + " N=" + std::to_string(s.N) + " K=" +
+                         std::to_string(s.K) + " i=" + std::to_string(i));
+            if (is_integer(f)) {
+              ASSERT_EQ(y[i], ref[i]);
+            } else {
+              // Both sums round at most K times; bf16 activations (vdpbf16ps) add 2^-8 relative.
+              const double rel = isa == Isa::Avx512Bf16 && f == WeightFormat::BF16
+                                     ? 1.0 / 128
+                                     : 2.0 * double(s.K) * 6e-8;
+              ASSERT_LE(std::fabs(double(y[i]) - ref[i]), rel * mag[i] * 1.3 + 1e-30);
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+// The generic q8_0/q4_0 path against double precision on the dequantized operands: checks the
+// packing, the unsigned-weight offsets and the activation quantization, independently.
+TEST(Matmul, GenericMatchesDoubleReference) {
+  IsaGuard guard;
+  set_isa(Isa::Generic);
+  for (WeightFormat f : {WeightFormat::Q8_0, WeightFormat::Q4_0, WeightFormat::F32, WeightFormat::BF16}) {
+    for (const Shape& s : kShapes) {
+      const int64_t M = 3;
+      const std::vector<float> wf = random_values(size_t(s.N * s.K), 3);
+      const std::vector<float> x = random_values(size_t(M * s.K), 5);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), s.N, s.K);
+      // Dequantized weights, through the plain format.
+      std::vector<float> wdq(wf.size());
+      const int64_t blocks = q_blocks(s.K);
+      if (f == WeightFormat::Q8_0) {
+        std::vector<BlockQ8_0> plain(size_t(s.N * blocks));
+        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
+        for (int64_t n = 0; n < s.N; ++n) dequantize_row_q8_0(&plain[size_t(n * blocks)], s.K, &wdq[size_t(n * s.K)]);
+      } else if (f == WeightFormat::Q4_0) {
+        std::vector<BlockQ4_0> plain(size_t(s.N * blocks));
+        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
+        for (int64_t n = 0; n < s.N; ++n) dequantize_row_q4_0(&plain[size_t(n * blocks)], s.K, &wdq[size_t(n * s.K)]);
+      } else if (f == WeightFormat::BF16) {
+        std::vector<uint16_t> plain(wf.size());
+        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
+        for (size_t i = 0; i < plain.size(); ++i) wdq[i] = bf16_to_f32(plain[i]);
+      } else {
+        unpack_rows16(f, w.data(), s.N, s.K, wdq.data());
+      }
+      // Activations as the kernels see them.
+      std::vector<float> xdq = x;
+      if (is_integer(f)) {
+        QuantizedActivations qa;
+        qa.quantize(x.data(), M, s.K);
+        for (int64_t m = 0; m < M; ++m) {
+          for (int64_t k = 0; k < s.K; ++k) {
+            xdq[size_t(m * s.K + k)] = float(qa.q()[m * blocks * kQBlock + k]) * qa.scales()[m * blocks + k / kQBlock];
+          }
+        }
+      }
+      const std::vector<float> y = run_matmul(x, M, w);
+      const std::vector<double> mag = magnitudes(xdq, wdq, M, s.N, s.K);
+      for (int64_t m = 0; m < M; ++m) {
+        for (int64_t n = 0; n < s.N; ++n) {
+          double ref = 0;
+          for (int64_t k = 0; k < s.K; ++k) ref += double(xdq[size_t(m * s.K + k)]) * wdq[size_t(n * s.K + k)];
+          ASSERT_NEAR(y[size_t(m * s.N + n)], ref, 2e-6 * double(s.K + 8) * mag[size_t(m * s.N + n)] + 1e-30)
+              << format_name(f) << " N=" << s.N << " K=" << s.K;
+        }
+      }
+    }
+  }
+}
+
+TEST(Matmul, ThreadedEqualsSingleThreaded) {
+  IsaGuard guard;
+  ThreadPool pool(3);
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (WeightFormat f : kFormats) {
+      const int64_t N = 300, K = 200;
+      const std::vector<float> wf = random_values(size_t(N * K), 1);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), N, K);
+      for (int64_t M : {int64_t(1), int64_t(4), int64_t(130)}) {
+        const std::vector<float> x = random_values(size_t(M * K), 2);
+        EXPECT_EQ(run_matmul(x, M, w), run_matmul(x, M, w, {}, &pool)) << isa_name(isa);
+      }
+    }
+  }
+}
+
+TEST(Matmul, Epilogues) {
+  IsaGuard guard;
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (WeightFormat f : kFormats) {
+      const int64_t M = 5, H = 32, K = 70;
+      const std::vector<float> wf = random_values(size_t(2 * H * K), 4);
+      const std::vector<float> bias = random_values(size_t(2 * H), 5);
+      const std::vector<float> x = random_values(size_t(M * K), 6);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), 2 * H, K);
+      const std::vector<float> raw = run_matmul(x, M, w);
+      std::vector<float> with_bias = raw;
+      for (int64_t m = 0; m < M; ++m) {
+        for (int64_t n = 0; n < 2 * H; ++n) with_bias[size_t(m * 2 * H + n)] += bias[size_t(n)];
+      }
+      EXPECT_EQ(run_matmul(x, M, w, {bias.data()}), with_bias);
+
+      for (Activation act : {Activation::GeluTanh, Activation::GeluErf, Activation::Silu}) {
+        std::vector<float> want = with_bias;
+        for (int64_t m = 0; m < M; ++m) {
+          float* row = want.data() + m * 2 * H;
+          // The epilogue runs on tiles of 16 columns; the ops are elementwise.
+          if (act == Activation::GeluTanh) gelu_tanh(row, 2 * H);
+          if (act == Activation::GeluErf) gelu_erf(row, 2 * H);
+          if (act == Activation::Silu) silu(row, 2 * H);
+        }
+        const std::vector<float> got = run_matmul(x, M, w, {bias.data(), act});
+        for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-6f * (1 + std::fabs(want[i])));
+      }
+
+      // In-place residual: y += act(x W^T + b).
+      std::vector<float> y = random_values(size_t(M * 2 * H), 9);
+      std::vector<float> want = y;
+      for (size_t i = 0; i < want.size(); ++i) want[i] = with_bias[i] + want[i];
+      matmul(x.data(), M, K, w, y.data(), {bias.data(), Activation::None, y.data()});
+      EXPECT_EQ(y, want);
+
+      // SiLU(gate) * up over [gate; up].
+      std::vector<float> fused(size_t(M * H));
+      matmul(x.data(), M, K, w, fused.data(), {bias.data(), Activation::SiluMul});
+      for (int64_t m = 0; m < M; ++m) {
+        std::vector<float> expect(static_cast<size_t>(H));
+        silu_mul(&with_bias[size_t(m * 2 * H)], &with_bias[size_t(m * 2 * H + H)], expect.data(), H);
+        for (int64_t n = 0; n < H; ++n) {
+          ASSERT_NEAR(fused[size_t(m * H + n)], expect[size_t(n)], 1e-6f * (1 + std::fabs(expect[size_t(n)])))
+              << isa_name(isa) << " " << format_name(f);
+        }
+      }
+    }
+  }
+}
+
+TEST(Matmul, RejectsBadArguments) {
+  const std::vector<float> wf = random_values(40 * 64, 1);
+  const PackedWeight w = PackedWeight::quantize(WeightFormat::Q8_0, wf.data(), 40, 64);
+  std::vector<float> x(64), y(40);
+  EXPECT_THROW(matmul(x.data(), 1, 63, w, y.data()), Error);
+  EXPECT_THROW(matmul(x.data(), 1, 64, w, y.data(), {nullptr, Activation::SiluMul}), Error);
+  EXPECT_THROW(PackedWeight::view(WeightFormat::Q8_0, 40, 64, w.data(), w.bytes() - 1), Error);
+  EXPECT_NO_THROW(PackedWeight::view(WeightFormat::Q8_0, 40, 64, w.data(), w.bytes()));
+}
+
+TEST(Dispatch, ForcingAnUnsupportedIsaIsAnError) {
+  IsaGuard guard;
+  EXPECT_THROW(parse_isa("sse9"), Error);
+  for (Isa isa : {Isa::Generic, Isa::Avx2, Isa::Avx512, Isa::Avx512Vnni, Isa::Avx512Bf16,
+                  Isa::Neon, Isa::Dotprod, Isa::I8mm}) {
+    EXPECT_EQ(parse_isa(isa_name(isa)), isa);
+    if (isa_supported(isa)) EXPECT_NO_THROW(set_isa(isa));
+    else EXPECT_THROW(set_isa(isa), Error);
+  }
+  EXPECT_TRUE(isa_supported(Isa::Generic));
+  EXPECT_EQ(best_isa(), supported_isas().back());
+  EXPECT_NE(describe_kernels().find("q4_0"), std::string::npos);
+}
+
+TEST(ThreadPool, RunsEveryTaskOnceAndNests) {
+  ThreadPool pool(3);
+  EXPECT_EQ(pool.size(), 3);
+  for (int64_t n : {0, 1, 2, 7, 1000}) {
+    std::vector<std::atomic<int>> hits(static_cast<size_t>(n));
+    pool.parallel_for(n, [&](int64_t i) {
+      hits[size_t(i)]++;
+      pool.parallel_for(2, [&](int64_t) {});
+    });
+    for (auto& h : hits) EXPECT_EQ(h.load(), 1);
+  }
+  EXPECT_GE(physical_core_count(), 1);
+}
+
+}  // namespace
+}  // namespace taihri::kernels
