@@ -117,9 +117,6 @@ TextSession::TextSession(const Weights& weights)
     throw Error("lm_head.weight is missing and tie_word_embeddings is false");
   }
   final_norm_ = weights_.get("model.language_model.norm.weight", {d}).data;
-  if (c.attention_bias) {
-    throw Error("attention_bias=true is not supported by the Qwen3-VL reference path");
-  }
   for (int64_t i = 0; i < c.num_hidden_layers; ++i) {
     const std::string p = "model.language_model.layers." + std::to_string(i);
     Layer l;
@@ -130,6 +127,12 @@ TextSession::TextSession(const Weights& weights)
     l.o_proj = weights_.get(p + ".self_attn.o_proj.weight", {d, q_dim_}).data;
     l.q_norm = weights_.get(p + ".self_attn.q_norm.weight", {c.head_dim}).data;
     l.k_norm = weights_.get(p + ".self_attn.k_norm.weight", {c.head_dim}).data;
+    if (c.attention_bias) {
+      l.q_bias = weights_.get(p + ".self_attn.q_proj.bias", {q_dim_}).data;
+      l.k_bias = weights_.get(p + ".self_attn.k_proj.bias", {kv_dim_}).data;
+      l.v_bias = weights_.get(p + ".self_attn.v_proj.bias", {kv_dim_}).data;
+      l.o_bias = weights_.get(p + ".self_attn.o_proj.bias", {d}).data;
+    }
     l.post_norm = weights_.get(p + ".post_attention_layernorm.weight", {d}).data;
     l.gate_proj = weights_.get(p + ".mlp.gate_proj.weight", {c.intermediate_size, d}).data;
     l.up_proj = weights_.get(p + ".mlp.up_proj.weight", {c.intermediate_size, d}).data;
@@ -215,7 +218,7 @@ void TextSession::attention(const Layer& layer, int64_t index, const float* norm
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
   std::vector<float> q(size_t(n * q_dim_));  // [n, heads * head_dim]
-  kernels::matmul_f32(normed, layer.q_proj, nullptr, q.data(), n, q_dim_, d);
+  kernels::matmul_f32(normed, layer.q_proj, layer.q_bias, q.data(), n, q_dim_, d);
   kernels::rmsnorm(q.data(), layer.q_norm, q.data(), n * heads, hd, eps);
   std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
   std::vector<float>& v_cache = v_cache_[size_t(index)];
@@ -224,8 +227,8 @@ void TextSession::attention(const Layer& layer, int64_t index, const float* norm
   v_cache.resize(size_t((past + n) * kv_dim_));
   float* k = k_cache.data() + past * kv_dim_;  // [n, kv_heads * head_dim]
   float* v = v_cache.data() + past * kv_dim_;
-  kernels::matmul_f32(normed, layer.k_proj, nullptr, k, n, kv_dim_, d);
-  kernels::matmul_f32(normed, layer.v_proj, nullptr, v, n, kv_dim_, d);
+  kernels::matmul_f32(normed, layer.k_proj, layer.k_bias, k, n, kv_dim_, d);
+  kernels::matmul_f32(normed, layer.v_proj, layer.v_bias, v, n, kv_dim_, d);
   kernels::rmsnorm(k, layer.k_norm, k, n * kv_heads, hd, eps);
   // apply_rotary_pos_emb.
   for (int64_t i = 0; i < n; ++i) {
@@ -246,7 +249,7 @@ void TextSession::attention(const Layer& layer, int64_t index, const float* norm
                            v_cache.data() + g * hd, kv_dim_, attn.data() + h * hd, q_dim_, n,
                            past + n, hd, scale, true, past);
   }
-  kernels::matmul_f32(attn.data(), layer.o_proj, nullptr, out, n, d, q_dim_);
+  kernels::matmul_f32(attn.data(), layer.o_proj, layer.o_bias, out, n, d, q_dim_);
 }
 
 std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,

@@ -74,6 +74,11 @@ class TextSession {
     const float* k_proj = nullptr;      // [kv_heads * head_dim, hidden]
     const float* v_proj = nullptr;      // [kv_heads * head_dim, hidden]
     const float* o_proj = nullptr;      // [hidden, heads * head_dim]
+    // Biases of q/k/v/o_proj, present only with attention_bias (null otherwise).
+    const float* q_bias = nullptr;
+    const float* k_bias = nullptr;
+    const float* v_bias = nullptr;
+    const float* o_bias = nullptr;
     const float* q_norm = nullptr;      // [head_dim]
     const float* k_norm = nullptr;      // [head_dim]
     const float* post_norm = nullptr;   // [hidden]

@@ -1,0 +1,39 @@
+// `taihri verify-fixture`: runs every stage of the reference path on a golden fixture folder
+// (HF model files, image.png, manifest.json, golden .npy files from transformers) and compares
+// each stage with its golden tensor.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "runtime/image.h"
+#include "runtime/model_file.h"
+
+namespace taihri {
+
+struct VerifyRow {
+  std::string stage;     // the golden file's name without .npy (or a short stage name)
+  double max_error = 0;  // max abs difference; for ids, the max abs id difference
+  double tolerance = 0;
+  bool pass = false;
+  std::string detail;    // what was compared, or why the row failed
+};
+
+struct VerifyOptions {
+  // tokenizer.json that builds the prompt; empty: the one embedded in the converted model.
+  std::string tokenizer;
+  // Decodes an image file (the runtime itself has no codecs: apps and tests pass OpenCV's).
+  std::function<RgbImage(const std::string& path)> load_image;
+};
+
+// Runs the fixture in `dir` through `model` (the fixture's HF checkpoint, converted by the
+// caller) and returns one row per checked stage, in pipeline order. Every .npy in `dir` is
+// either checked or reported as a failing "unchecked" row. Throws taihri::Error when the folder
+// lacks what every fixture has (image.png, input_ids.npy) or has no tokenizer.
+std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& model,
+                                      const VerifyOptions& options);
+
+bool all_pass(const std::vector<VerifyRow>& rows);
+
+}  // namespace taihri
