@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <unistd.h>
 
 #include "test_util.h"
 #include "weights_tools/model_writer.h"
@@ -15,19 +16,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Run {
+struct CliRun {
   int status;
   std::vector<nlohmann::json> lines;
 };
 
-Run run_cli(const std::string& flags, const std::string& input) {
+CliRun run_cli(const std::string& flags, const std::string& input) {
   fs::path dir = fs::temp_directory_path() / ("taihri_tokenize_test_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   fs::path in = dir / "in.jsonl", out = dir / "out.jsonl";
   std::ofstream(in, std::ios::binary) << input;
   std::string command = std::string(TAIHRI_CLI) + " tokenize " + flags + " < " + in.string() + " > " + out.string() + " 2>/dev/null";
   int status = std::system(command.c_str());
-  Run run{status, {}};
+  CliRun run{status, {}};
   std::istringstream lines(read_file(out.string()));
   std::string line;
   while (std::getline(lines, line)) run.lines.push_back(nlohmann::json::parse(line));
@@ -38,7 +39,7 @@ Run run_cli(const std::string& flags, const std::string& input) {
 const std::string kTokenizerFlag = "--tokenizer " + shared_path("tokenizer/tokenizer.json");
 
 TEST(Cli, EncodesEachLineAndReportsBadOnes) {
-  Run run = run_cli(kTokenizerFlag,
+  CliRun run = run_cli(kTokenizerFlag,
                     "{\"text\": \"Hello<|im_end|>\"}\n"
                     "not json\n"
                     "{\"ids\": [1]}\n"
@@ -55,12 +56,12 @@ TEST(Cli, EncodesEachLineAndReportsBadOnes) {
 
 TEST(Cli, DecodesWithAndWithoutSpecialTokens) {
   const std::string input = "{\"ids\": [151644, 9707, 151645]}\n{\"ids\": [1.5]}\n{\"ids\": [999999]}\n";
-  Run keep = run_cli(kTokenizerFlag + " --decode", input);
+  CliRun keep = run_cli(kTokenizerFlag + " --decode", input);
   ASSERT_EQ(keep.lines.size(), 3u);
   EXPECT_EQ(keep.lines[0]["text"], "<|im_start|>Hello<|im_end|>");
   EXPECT_TRUE(keep.lines[1].contains("error"));
   EXPECT_TRUE(keep.lines[2].contains("error"));
-  Run skip = run_cli(kTokenizerFlag + " --decode --skip-special-tokens", input);
+  CliRun skip = run_cli(kTokenizerFlag + " --decode --skip-special-tokens", input);
   ASSERT_EQ(skip.lines.size(), 3u);
   EXPECT_EQ(skip.lines[0]["text"], "Hello");
 }
@@ -70,7 +71,7 @@ TEST(Cli, ReadsTheTokenizerOfAModelFile) {
   ModelWriter writer = ModelWriter::to_file(model.string());
   writer.begin(ModelConfig{}, taihri().to_blob());
   writer.finish();
-  Run run = run_cli("--tokenizer " + model.string(), "{\"text\": \"<|kpt2d_start|><261>\"}\n");
+  CliRun run = run_cli("--tokenizer " + model.string(), "{\"text\": \"<|kpt2d_start|><261>\"}\n");
   fs::remove(model);
   ASSERT_EQ(run.lines.size(), 1u);
   EXPECT_EQ(run.lines[0], nlohmann::json::parse(R"({"ids": [151669, 151956]})"));
