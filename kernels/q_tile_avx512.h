@@ -31,33 +31,29 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
                   float* out, int64_t ld) {
   constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
   constexpr int32_t kOffset = kQ4 ? 8 : Dot::q8_offset;
-  const int64_t blocks = a.blocks;
-  const int8_t* xq[MR];
-  const float* xd[MR];
-  const int32_t* xs[MR];
-  for (int m = 0; m < MR; ++m) {
-    xq[m] = a.q + (m0 + m) * blocks * kQBlock;
-    xd[m] = a.d + (m0 + m) * blocks;
-    xs[m] = a.sum + (m0 + m) * blocks;
-  }
+  const int64_t blocks = a.blocks, x_stride = blocks * kQBlock;
+  // Plain pointers advanced per block (row m at + m * stride): arrays of row pointers make GCC
+  // keep them in vector registers and extract them on every access.
+  const int8_t* xq = a.q + m0 * x_stride;
+  const float* xd = a.d + m0 * blocks;
+  const int32_t* xs = a.sum + m0 * blocks;
+  const uint8_t* w0 = groups[0];
+  const uint8_t* w1 = groups[NG - 1];
   __m512 acc[MR][NG];
   for (int m = 0; m < MR; ++m) {
     for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_setzero_ps();
   }
   const __m512i low4 = _mm512_set1_epi8(0x0F);
-  for (int64_t b = 0; b < blocks; ++b) {
-    const uint8_t* blk[NG];
+  for (int64_t b = 0; b < blocks; ++b, xq += kQBlock, ++xd, ++xs, w0 += kBlockBytes, w1 += kBlockBytes) {
+    const uint8_t* blk[2] = {w0, w1};
     for (int g = 0; g < NG; ++g) {
-      blk[g] = groups[g] + b * kBlockBytes;
       _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes), _MM_HINT_T0);
     }
     __m512i isum[MR][NG];
     for (int m = 0; m < MR; ++m) {
-      const __m512i init = _mm512_set1_epi32(-kOffset * xs[m][b]);
+      const __m512i init = _mm512_set1_epi32(-kOffset * xs[m * blocks]);
       for (int g = 0; g < NG; ++g) isum[m][g] = init;
     }
-    const int8_t* xb[MR];
-    for (int m = 0; m < MR; ++m) xb[m] = xq[m] + b * kQBlock;
     if constexpr (kQ4) {
       for (int j = 0; j < 4; ++j) {
         __m512i wlo[NG], whi[NG];
@@ -67,7 +63,8 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
           whi[g] = _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
         }
         for (int m = 0; m < MR; ++m) {
-          const __m512i xlo = broadcast4(xb[m] + 4 * j), xhi = broadcast4(xb[m] + 16 + 4 * j);
+          const __m512i xlo = broadcast4(xq + m * x_stride + 4 * j);
+          const __m512i xhi = broadcast4(xq + m * x_stride + 16 + 4 * j);
           for (int g = 0; g < NG; ++g) {
             isum[m][g] = Dot::add(isum[m][g], wlo[g], xlo);
             isum[m][g] = Dot::add(isum[m][g], whi[g], xhi);
@@ -81,7 +78,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
           w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64));
         }
         for (int m = 0; m < MR; ++m) {
-          const __m512i x = broadcast4(xb[m] + 4 * j);
+          const __m512i x = broadcast4(xq + m * x_stride + 4 * j);
           for (int g = 0; g < NG; ++g) isum[m][g] = Dot::add_q8(isum[m][g], w[g], x);
         }
       }
@@ -91,7 +88,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       wscale[g] = _mm512_cvtph_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk[g])));
     }
     for (int m = 0; m < MR; ++m) {
-      const __m512 xscale = _mm512_set1_ps(xd[m][b]);
+      const __m512 xscale = _mm512_set1_ps(xd[m * blocks]);
       for (int g = 0; g < NG; ++g) {
         acc[m][g] = _mm512_fmadd_ps(_mm512_cvtepi32_ps(isum[m][g]),
                                     _mm512_mul_ps(wscale[g], xscale), acc[m][g]);

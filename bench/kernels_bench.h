@@ -1,0 +1,14 @@
+// Kernel benchmarks of taihri_bench: matmul shapes of Qwen3-VL-2B/4B per format, ISA path and
+// thread count, with counters against the roofline measured at start-up by the same binary.
+#pragma once
+
+#include <string>
+
+namespace taihri::bench {
+
+enum class KernelSet { None, Core, All };
+
+// Measures the read bandwidth and the per-ISA peaks (printed), then registers the benchmarks.
+void register_kernel_benchmarks(KernelSet set);
+
+}  // namespace taihri::bench

@@ -1,0 +1,111 @@
+#include "kernels/roofline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "kernels/roofline_loops.h"
+#include "kernels/thread_pool.h"
+
+namespace taihri::kernels {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Runs loop(iterations) on every thread at once; GOP/s of the slowest-bounded wall time.
+double run_peak(double (*loop)(int64_t), ThreadPool* pool) {
+  const int threads = pool ? pool->size() : 1;
+  constexpr int64_t kIterations = 20'000'000;
+  double best = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    std::vector<double> ops(static_cast<size_t>(threads));
+    const auto t0 = std::chrono::steady_clock::now();
+    if (pool) pool->parallel_for(threads, [&](int64_t t) { ops[size_t(t)] = loop(kIterations); });
+    else ops[0] = loop(kIterations);
+    const double s = seconds_since(t0);
+    double total = 0;
+    for (double o : ops) total += o;
+    best = std::max(best, total / s * 1e-9);
+  }
+  return best;
+}
+
+}  // namespace
+
+double measure_read_bandwidth(ThreadPool* pool, size_t bytes, int repeats) {
+  const int threads = pool ? pool->size() : 1;
+  const size_t words = bytes / sizeof(uint64_t);
+  std::unique_ptr<uint64_t[]> buf(new uint64_t[words]);
+  // Touch every page first so the timing sees reads, not page faults.
+  if (pool) {
+    pool->parallel_for(threads, [&](int64_t t) {
+      const size_t w0 = words * size_t(t) / size_t(threads), w1 = words * size_t(t + 1) / size_t(threads);
+      for (size_t i = w0; i < w1; ++i) buf[i] = i;
+    });
+  } else {
+    for (size_t i = 0; i < words; ++i) buf[i] = i;
+  }
+  std::vector<uint64_t> sinks(static_cast<size_t>(threads));
+  auto read_share = [&](int64_t t) {
+    const size_t w0 = words * size_t(t) / size_t(threads), w1 = words * size_t(t + 1) / size_t(threads);
+    uint64_t acc[8] = {};
+    for (size_t i = w0; i + 8 <= w1; i += 8) {
+      for (int j = 0; j < 8; ++j) acc[j] += buf[i + size_t(j)];
+    }
+    uint64_t s = 0;
+    for (uint64_t a : acc) s += a;
+    sinks[size_t(t)] = s;
+  };
+  double best = 0;
+  for (int rep = 0; rep < repeats; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (pool) pool->parallel_for(threads, read_share);
+    else read_share(0);
+    best = std::max(best, double(words * sizeof(uint64_t)) / seconds_since(t0) * 1e-9);
+  }
+  volatile uint64_t sink = sinks[0];
+  (void)sink;
+  return best;
+}
+
+const char* peak_instruction(Isa isa, WeightFormat format) {
+  const bool integer = format == WeightFormat::Q8_0 || format == WeightFormat::Q4_0;
+  switch (isa) {
+    case Isa::Avx2: return integer ? "avx2 vpmaddubsw+vpmaddwd+vpaddd" : "avx2 vfmadd (ymm)";
+    case Isa::Avx512: return integer ? "avx512bw vpmaddubsw+vpmaddwd+vpaddd" : "avx512 vfmadd (zmm)";
+    case Isa::Avx512Vnni: return integer ? "avx512vnni vpdpbusd" : "avx512 vfmadd (zmm)";
+    case Isa::Avx512Bf16:
+      return integer ? "avx512vnni vpdpbusd"
+                     : format == WeightFormat::BF16 ? "avx512bf16 vdpbf16ps" : "avx512 vfmadd (zmm)";
+    default: return "none";
+  }
+}
+
+double measure_peak_gops(Isa isa, WeightFormat format, ThreadPool* pool) {
+#if defined(__x86_64__)
+  const bool integer = format == WeightFormat::Q8_0 || format == WeightFormat::Q4_0;
+  switch (isa) {
+    case Isa::Avx2: return run_peak(integer ? avx2::int8_dot_peak_loop : avx2::fma_peak_loop, pool);
+    case Isa::Avx512: return run_peak(integer ? avx512::int8_dot_peak_loop : avx512::fma_peak_loop, pool);
+    case Isa::Avx512Vnni:
+      return run_peak(integer ? avx512vnni::int8_dot_peak_loop : avx512::fma_peak_loop, pool);
+    case Isa::Avx512Bf16:
+      return run_peak(integer ? avx512vnni::int8_dot_peak_loop
+                              : format == WeightFormat::BF16 ? avx512bf16::bf16_dot_peak_loop
+                                                             : avx512::fma_peak_loop,
+                      pool);
+    default: return 0;
+  }
+#else
+  (void)isa;
+  (void)format;
+  (void)pool;
+  return 0;
+#endif
+}
+
+}  // namespace taihri::kernels

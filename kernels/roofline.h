@@ -1,0 +1,25 @@
+// This machine's limits, measured by the binary that reports against them (bandwidth here
+// swings by tens of percent between runs, so a fraction of the roofline is only meaningful
+// against a roofline measured in the same run).
+#pragma once
+
+#include "kernels/dispatch.h"
+#include "kernels/formats.h"
+
+namespace taihri::kernels {
+
+class ThreadPool;
+
+// Sequential read bandwidth in GB/s (1e9 bytes/s): one stream per thread over its share of a
+// `bytes` buffer far larger than the caches, best of `repeats`.
+double measure_read_bandwidth(ThreadPool* pool, size_t bytes = size_t(512) << 20, int repeats = 4);
+
+// Peak throughput in GOP/s (a multiply-add counts as 2 ops) of the instruction the matmul of
+// `format` uses on `isa`: vpdpbusd (avx512vnni), vpmaddubsw+vpmaddwd+vpaddd (avx512, avx2) for
+// q8_0/q4_0; FMA for f32 and bf16, vdpbf16ps for bf16 on avx512bf16. Returns 0 where there is no
+// such loop (generic). Independent accumulator chains, all threads of the pool.
+double measure_peak_gops(Isa isa, WeightFormat format, ThreadPool* pool);
+// The name of that instruction, for reports.
+const char* peak_instruction(Isa isa, WeightFormat format);
+
+}  // namespace taihri::kernels

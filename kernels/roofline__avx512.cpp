@@ -1,0 +1,42 @@
+// Peak loops for avx512: the int8 dot sequence of the non-VNNI q8_0/q4_0 tiles and f32 FMA.
+#include <immintrin.h>
+
+#include "kernels/roofline_loops.h"
+
+namespace taihri::kernels::avx512 {
+
+// 12 independent chains cover the latency of the sequence on current cores.
+double int8_dot_peak_loop(int64_t iterations) {
+  __m512i acc[12];
+  for (int i = 0; i < 12; ++i) acc[i] = _mm512_set1_epi32(i);
+  __m512i w = _mm512_set1_epi8(3);
+  const __m512i x = _mm512_set1_epi8(-2), ones = _mm512_set1_epi16(1);
+  for (int64_t it = 0; it < iterations; ++it) {
+    // Opaque to the compiler, so the products are not hoisted out of the loop.
+    __asm__ volatile("" : "+x"(w));
+    for (int i = 0; i < 12; ++i) {
+      acc[i] = _mm512_add_epi32(acc[i], _mm512_madd_epi16(_mm512_maddubs_epi16(w, x), ones));
+    }
+  }
+  __m512i s = acc[0];
+  for (int i = 1; i < 12; ++i) s = _mm512_add_epi32(s, acc[i]);
+  volatile int sink = _mm512_cvtsi512_si32(s);
+  (void)sink;
+  return double(iterations) * 12 * (512 / 8) * 2;
+}
+
+double fma_peak_loop(int64_t iterations) {
+  __m512 acc[12];
+  for (int i = 0; i < 12; ++i) acc[i] = _mm512_set1_ps(float(i));
+  const __m512 a = _mm512_set1_ps(0.999f), b = _mm512_set1_ps(0.001f);
+  for (int64_t it = 0; it < iterations; ++it) {
+    for (int i = 0; i < 12; ++i) acc[i] = _mm512_fmadd_ps(acc[i], a, b);
+  }
+  __m512 s = acc[0];
+  for (int i = 1; i < 12; ++i) s = _mm512_add_ps(s, acc[i]);
+  volatile float sink = _mm512_cvtss_f32(s);
+  (void)sink;
+  return double(iterations) * 12 * (512 / 32) * 2;
+}
+
+}  // namespace taihri::kernels::avx512
