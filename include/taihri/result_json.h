@@ -1,0 +1,26 @@
+// The result JSON of `taihri run` and `taihri parse` (docs/json-schema.md).
+#pragma once
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "taihri/geometry.h"
+#include "taihri/keypoints.h"
+#include "taihri/robot_frame.h"
+
+namespace taihri {
+
+struct ResultJsonOptions {
+  std::string image;                         // the image's path; empty: no "image" key
+  std::optional<RigidTransform> extrinsics;  // adds keypoints_robot
+  const TaskAffordance* task = nullptr;      // adds "task" with its targets
+  std::vector<std::pair<std::string, double>> timings_ms;  // stage name and milliseconds
+  int indent = 2;  // -1: one line, for JSON lines
+};
+
+std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,
+                           const ResultJsonOptions& options);
+
+}  // namespace taihri
