@@ -151,6 +151,17 @@ TEST_F(VerifyFixtureRefusals, DisagreeingGoldenTensorFails) {
   EXPECT_TRUE(find_row(rows, "text_layer0_out")->pass);
 }
 
+TEST_F(VerifyFixtureRefusals, WithoutManifestThePromptComesFromInputIds) {
+  // The chat structure is recovered by decoding input_ids, the penalties from the file tags.
+  FixtureCopy copy("nomanifest");
+  fs::remove(fs::path(copy.path()) / "manifest.json");
+  const std::vector<VerifyRow> rows = verify(copy.path());
+  EXPECT_TRUE(all_pass(rows));
+  ASSERT_NE(find_row(rows, "input_ids"), nullptr);
+  ASSERT_NE(find_row(rows, "generated_ids_rep130"), nullptr);
+  EXPECT_TRUE(find_row(rows, "gen_rep130_step_top20")->pass);
+}
+
 TEST_F(VerifyFixtureRefusals, FolderWithoutImageIsAnError) {
   FixtureCopy copy("noimage");
   fs::remove(fs::path(copy.path()) / "image.png");
