@@ -52,6 +52,23 @@ KernelTable make_table(Isa isa) {
     set(WeightFormat::BF16, avx512bf16::bf16_tile, "avx512bf16 vdpbf16ps 4x32 (bf16 activations)");
     t.bf16_wants_bf16_activations = true;
   }
+#elif defined(__aarch64__)
+  if (isa >= Isa::Neon && isa <= Isa::I8mm) {
+    set(WeightFormat::F32, neon::f32_tile, "neon fmla 2x16");
+    set(WeightFormat::BF16, neon::bf16_tile, "neon bf16->f32 fmla 2x16");
+    set(WeightFormat::Q8_0, neon::q8_tile, "neon smull+sadalp 2x16");
+    set(WeightFormat::Q4_0, neon::q4_tile, "neon smull+sadalp 2x16");
+    t.quantize = neon::quantize_rows;
+    t.quantize_name = "neon";
+  }
+  if (isa >= Isa::Dotprod && isa <= Isa::I8mm) {
+    set(WeightFormat::Q8_0, dotprod::q8_tile, "dotprod sdot 2x16");
+    set(WeightFormat::Q4_0, dotprod::q4_tile, "dotprod sdot 2x16");
+  }
+  if (isa == Isa::I8mm) {
+    set(WeightFormat::Q8_0, i8mm::q8_tile, "i8mm smmla 2x16");
+    set(WeightFormat::Q4_0, i8mm::q4_tile, "i8mm smmla 2x16");
+  }
 #endif
   return t;
 }
@@ -65,6 +82,10 @@ bool cpu_runs(Isa isa) {
     case Isa::Avx512: return f.avx512;
     case Isa::Avx512Vnni: return f.avx512vnni;
     case Isa::Avx512Bf16: return f.avx512vnni && f.avx512bf16;
+#elif defined(__aarch64__)
+    case Isa::Neon: return f.neon;
+    case Isa::Dotprod: return f.dotprod;
+    case Isa::I8mm: return f.i8mm;
 #endif
     default: return false;  // not compiled into this binary's architecture
   }

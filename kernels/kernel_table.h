@@ -84,6 +84,20 @@ namespace avx512bf16 {
 void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
                int ng, float* out, int64_t ld);
 }  // namespace avx512bf16
+#elif defined(__aarch64__)
+namespace neon { TAIHRI_KERNEL_EXPORTS }
+namespace dotprod {
+void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+}  // namespace dotprod
+namespace i8mm {
+void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
+             int ng, float* out, int64_t ld);
+}  // namespace i8mm
 #endif
 
 }  // namespace taihri::kernels

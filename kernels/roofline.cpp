@@ -16,6 +16,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+#if defined(__x86_64__)
 // Runs loop(iterations) on every thread at once; GOP/s of the slowest-bounded wall time.
 double run_peak(double (*loop)(int64_t), ThreadPool* pool) {
   const int threads = pool ? pool->size() : 1;
@@ -33,6 +34,7 @@ double run_peak(double (*loop)(int64_t), ThreadPool* pool) {
   }
   return best;
 }
+#endif
 
 }  // namespace
 
