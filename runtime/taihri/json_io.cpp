@@ -1,6 +1,5 @@
 #include "runtime/taihri/json_io.h"
 
-#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -23,18 +22,6 @@ nlohmann::json parse(std::string_view text, std::string_view source) {
   } catch (const nlohmann::json::parse_error& e) {
     throw Error(std::string(source) + ": malformed JSON (" + e.what() + ")");
   }
-}
-
-std::array<double, 3> point3(const nlohmann::json& value, const std::string& what) {
-  if (!value.is_array() || value.size() != 3) throw Error(what + " is not an [x, y, z] array");
-  std::array<double, 3> p{};
-  for (size_t i = 0; i < 3; ++i) {
-    if (!value[i].is_number() || !std::isfinite(value[i].get<double>())) {
-      throw Error(what + " has a non-finite or non-numeric coordinate");
-    }
-    p[i] = value[i].get<double>();
-  }
-  return p;
 }
 
 }  // namespace taihri::json_io

@@ -3,10 +3,13 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <string>
 #include <string_view>
 
 #include <nlohmann/json.hpp>
+
+#include "taihri/error.h"
 
 namespace taihri::json_io {
 
@@ -14,7 +17,21 @@ namespace taihri::json_io {
 std::string read_text_file(const std::string& path);
 // Throws taihri::Error "<source>: <parser message>" on malformed JSON.
 nlohmann::json parse(std::string_view text, std::string_view source);
-// A [x, y, z] array of finite numbers; throws taihri::Error naming `what` otherwise.
-std::array<double, 3> point3(const nlohmann::json& value, const std::string& what);
+// An array of N finite numbers ([u, v] or [x, y, z]); throws taihri::Error naming `what`
+// otherwise.
+template <size_t N>
+std::array<double, N> point(const nlohmann::json& value, const std::string& what) {
+  if (!value.is_array() || value.size() != N) {
+    throw Error(what + " is not an array of " + std::to_string(N) + " numbers");
+  }
+  std::array<double, N> p{};
+  for (size_t i = 0; i < N; ++i) {
+    if (!value[i].is_number() || !std::isfinite(value[i].get<double>())) {
+      throw Error(what + " has a non-finite or non-numeric coordinate");
+    }
+    p[i] = value[i].get<double>();
+  }
+  return p;
+}
 
 }  // namespace taihri::json_io

@@ -1,0 +1,298 @@
+#include "taihri/evaluation.h"
+
+#include <cmath>
+#include <limits>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "runtime/taihri/json_io.h"
+#include "taihri/error.h"
+#include "taihri/keypoints.h"
+
+namespace taihri {
+
+const std::vector<JointSet>& body_part_sets() {
+  static const std::vector<JointSet> sets = {
+      {"Upper", {16, 17, 18, 19}},
+      {"Lower", {1, 2, 4, 5}},
+      {"L-Upper", {16, 18, 20}},
+      {"R-Upper", {17, 19, 21}},
+  };
+  return sets;
+}
+
+void validate_reward_options(const RewardOptions& o) {
+  for (auto [name, value] : {std::pair{"delta", o.delta}, std::pair{"tau", o.tau},
+                             std::pair{"kappa", o.kappa}}) {
+    if (!std::isfinite(value) || value <= 0) {
+      throw Error(std::string("reward ") + name + " must be finite and positive");
+    }
+  }
+  if (!(o.lambda >= 0 && o.lambda <= 1)) throw Error("reward lambda must be in [0, 1]");
+}
+
+double huber(double d, double delta) {
+  return d <= delta ? d * d / 2 : delta * (d - delta / 2);
+}
+
+double rft_reward(std::span<const double> errors, const RewardOptions& o) {
+  if (errors.empty()) return 0;
+  double loss = 0;
+  double hits = 0;
+  for (double d : errors) {
+    loss += huber(d, o.delta);
+    hits += d < o.kappa ? 1 : 0;
+  }
+  const double n = static_cast<double>(errors.size());
+  return o.lambda * std::exp(-(loss / n) / o.tau) + (1 - o.lambda) * hits / n;
+}
+
+namespace {
+
+// Calls `fn(line_number, object)` for each non-blank line of a JSON-lines file.
+template <typename Fn>
+void for_each_json_line(const std::string& path, Fn fn) {
+  std::istringstream lines(json_io::read_text_file(path));
+  std::string line;
+  int number = 0;
+  while (std::getline(lines, line)) {
+    ++number;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::string where = path + ":" + std::to_string(number);
+    const nlohmann::json doc = json_io::parse(line, where);
+    if (!doc.is_object()) throw Error(where + ": not a JSON object");
+    if (!doc.contains("image") || !doc["image"].is_string()) {
+      throw Error(where + ": no \"image\" string");
+    }
+    fn(where, doc);
+  }
+}
+
+int joint_of(const std::string& name, const std::string& where) {
+  try {
+    return joint_index(name);
+  } catch (const Error& e) {
+    throw Error(where + ": " + e.what());
+  }
+}
+
+template <size_t N>
+std::map<int, std::array<double, N>> required_points(const nlohmann::json& object,
+                                                     const std::string& where) {
+  std::map<int, std::array<double, N>> points;
+  for (const auto& [name, value] : object.items()) {
+    points[joint_of(name, where)] = json_io::point<N>(value, where + ": " + name);
+  }
+  return points;
+}
+
+template <size_t N>
+std::map<int, std::optional<std::array<double, N>>> optional_points(const nlohmann::json& object,
+                                                                    const std::string& where) {
+  std::map<int, std::optional<std::array<double, N>>> points;
+  for (const auto& [name, value] : object.items()) {
+    const int joint = joint_of(name, where);
+    if (value.is_null()) points[joint] = std::nullopt;
+    else points[joint] = json_io::point<N>(value, where + ": " + name);
+  }
+  return points;
+}
+
+template <size_t N>
+double distance(const std::array<double, N>& a, const std::array<double, N>& b) {
+  double sum = 0;
+  for (size_t i = 0; i < N; ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(sum);
+}
+
+struct Accumulator {
+  SetMetrics metrics;
+  double error_sum_mm = 0;
+  int64_t within = 0;
+
+  void add_missing() {
+    ++metrics.evaluated;
+    ++metrics.missing;
+  }
+  void add(double error_mm, double threshold_mm) {
+    ++metrics.evaluated;
+    ++metrics.matched;
+    error_sum_mm += error_mm;
+    within += error_mm < threshold_mm ? 1 : 0;
+  }
+  SetMetrics finish() {
+    constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+    metrics.mpjpe_mm = metrics.matched ? error_sum_mm / metrics.matched : kNaN;
+    metrics.pck = metrics.evaluated ? double(within) / metrics.evaluated : kNaN;
+    return metrics;
+  }
+};
+
+}  // namespace
+
+std::vector<GroundTruthSample> read_ground_truth_jsonl(const std::string& path) {
+  std::vector<GroundTruthSample> samples;
+  for_each_json_line(path, [&](const std::string& where, const nlohmann::json& doc) {
+    GroundTruthSample s;
+    s.image = doc["image"].get<std::string>();
+    if (!doc.contains("joints_3d") || !doc["joints_3d"].is_object()) {
+      throw Error(where + ": no \"joints_3d\" object");
+    }
+    s.joints_3d = required_points<3>(doc["joints_3d"], where);
+    if (doc.contains("joints_2d")) {
+      if (!doc["joints_2d"].is_object()) throw Error(where + ": \"joints_2d\" is not an object");
+      s.joints_2d = required_points<2>(doc["joints_2d"], where);
+    }
+    samples.push_back(std::move(s));
+  });
+  return samples;
+}
+
+std::vector<PredictionSample> read_predictions_jsonl(const std::string& path) {
+  std::vector<PredictionSample> samples;
+  for_each_json_line(path, [&](const std::string& where, const nlohmann::json& doc) {
+    PredictionSample s;
+    s.image = doc["image"].get<std::string>();
+    if (!doc.contains("keypoints_3d") || !doc["keypoints_3d"].is_object()) {
+      throw Error(where + ": no \"keypoints_3d\" object (is this a taihri result?)");
+    }
+    s.joints_3d = optional_points<3>(doc["keypoints_3d"], where);
+    if (doc.contains("keypoints_2d") && doc["keypoints_2d"].is_object()) {
+      s.joints_2d = optional_points<2>(doc["keypoints_2d"], where);
+    }
+    samples.push_back(std::move(s));
+  });
+  return samples;
+}
+
+EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
+                    std::span<const PredictionSample> predictions, const EvalOptions& options) {
+  validate_reward_options(options.reward_3d);
+  validate_reward_options(options.reward_2d);
+  if (!std::isfinite(options.pck_mm) || options.pck_mm <= 0) {
+    throw Error("the PCK threshold must be a positive number of millimetres");
+  }
+  std::map<std::string, const PredictionSample*> by_image;
+  for (const PredictionSample& p : predictions) {
+    if (!by_image.emplace(p.image, &p).second) {
+      throw Error("image '" + p.image + "' is predicted twice");
+    }
+  }
+  std::set<std::string> gt_images;
+  const std::vector<JointSet>& sets = body_part_sets();
+  EvalReport report;
+  Accumulator overall;
+  std::vector<Accumulator> per_set(sets.size());
+  double reward_3d_sum = 0, reward_2d_sum = 0, error_2d_sum = 0;
+  int64_t pairs_2d = 0;
+  for (const GroundTruthSample& gt : ground_truth) {
+    if (!gt_images.insert(gt.image).second) {
+      throw Error("image '" + gt.image + "' has two ground-truth lines");
+    }
+    auto found = by_image.find(gt.image);
+    const PredictionSample* pred = found == by_image.end() ? nullptr : found->second;
+    std::vector<int> joints = options.joints;
+    if (joints.empty() && pred) {
+      for (const auto& [joint, value] : pred->joints_3d) joints.push_back(joint);
+    }
+    if (pred) ++report.samples;
+    else ++report.images_without_prediction;
+    std::vector<double> errors_3d, errors_2d;
+    for (int joint : joints) {
+      auto g = gt.joints_3d.find(joint);
+      if (g == gt.joints_3d.end()) {
+        ++report.joints_without_ground_truth;
+        continue;
+      }
+      std::optional<Point3> p;
+      if (pred) {
+        if (auto it = pred->joints_3d.find(joint); it != pred->joints_3d.end()) p = it->second;
+      }
+      std::optional<double> error_mm;
+      if (p) {
+        errors_3d.push_back(distance(*p, g->second));
+        error_mm = errors_3d.back() * 1000.0;
+      }
+      const auto add = [&](Accumulator& acc) {
+        if (error_mm) acc.add(*error_mm, options.pck_mm);
+        else acc.add_missing();
+      };
+      add(overall);
+      for (size_t s = 0; s < sets.size(); ++s) {
+        for (int member : sets[s].joints) {
+          if (member == joint) add(per_set[s]);
+        }
+      }
+      if (pred && !gt.joints_2d.empty()) {
+        auto g2 = gt.joints_2d.find(joint);
+        auto p2 = pred->joints_2d.find(joint);
+        if (g2 != gt.joints_2d.end() && p2 != pred->joints_2d.end() && p2->second) {
+          errors_2d.push_back(distance(*p2->second, g2->second));
+          error_2d_sum += errors_2d.back();
+          ++pairs_2d;
+        }
+      }
+    }
+    if (pred) reward_3d_sum += rft_reward(errors_3d, options.reward_3d);
+    if (pred && !gt.joints_2d.empty()) {
+      ++report.samples_2d;
+      reward_2d_sum += rft_reward(errors_2d, options.reward_2d);
+    }
+  }
+  for (const PredictionSample& p : predictions) {
+    if (!gt_images.count(p.image)) ++report.predictions_without_ground_truth;
+  }
+  overall.metrics.name = "all";
+  report.overall = overall.finish();
+  for (size_t s = 0; s < sets.size(); ++s) {
+    per_set[s].metrics.name = std::string(sets[s].name);
+    report.sets.push_back(per_set[s].finish());
+  }
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  report.mean_reward_3d = report.samples ? reward_3d_sum / report.samples : kNaN;
+  report.mpjpe_2d_px = pairs_2d ? error_2d_sum / pairs_2d : kNaN;
+  report.mean_reward_2d = report.samples_2d ? reward_2d_sum / report.samples_2d : kNaN;
+  return report;
+}
+
+namespace {
+
+nlohmann::ordered_json number_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
+}
+
+nlohmann::ordered_json set_json(const SetMetrics& m) {
+  return {{"mpjpe_mm", number_or_null(m.mpjpe_mm)}, {"pck", number_or_null(m.pck)},
+          {"evaluated", m.evaluated},                {"matched", m.matched},
+          {"missing", m.missing}};
+}
+
+nlohmann::ordered_json reward_json(const RewardOptions& o) {
+  return {{"delta", o.delta}, {"tau", o.tau}, {"lambda", o.lambda}, {"kappa", o.kappa}};
+}
+
+}  // namespace
+
+std::string eval_report_json(const EvalReport& r, const EvalOptions& options) {
+  nlohmann::ordered_json out;
+  out["samples"] = r.samples;
+  out["images_without_prediction"] = r.images_without_prediction;
+  out["predictions_without_ground_truth"] = r.predictions_without_ground_truth;
+  out["joints_without_ground_truth"] = r.joints_without_ground_truth;
+  out["pck_mm"] = options.pck_mm;
+  out["overall"] = set_json(r.overall);
+  nlohmann::ordered_json sets = nlohmann::ordered_json::object();
+  for (const SetMetrics& m : r.sets) sets[m.name] = set_json(m);
+  out["body_parts"] = std::move(sets);
+  out["reward_3d"] = {{"mean", number_or_null(r.mean_reward_3d)},
+                      {"options_m", reward_json(options.reward_3d)}};
+  out["samples_2d"] = r.samples_2d;
+  out["mpjpe_2d_px"] = number_or_null(r.mpjpe_2d_px);
+  out["reward_2d"] = {{"mean", number_or_null(r.mean_reward_2d)},
+                      {"options_px", reward_json(options.reward_2d)}};
+  return out.dump(2);
+}
+
+}  // namespace taihri
