@@ -5,7 +5,7 @@
 
 namespace taihri::tok {
 
-MergeTable::MergeTable(std::span<const Merge> merges) {
+MergeTable::MergeTable(std::span<const Merge> merges, const std::array<int32_t, 256>& byte_ids) {
   // At most ~60% full, so probe runs stay short.
   size_t capacity = std::bit_ceil(std::max<size_t>(16, merges.size() * 5 / 3 + 1));
   entries_.assign(capacity, Entry{kEmpty, 0, 0});
@@ -18,6 +18,12 @@ MergeTable::MergeTable(std::span<const Merge> merges) {
     while (entries_[i].key != kEmpty && entries_[i].key != key) i = (i + 1) & mask_;
     entries_[i] = Entry{key, uint32_t(rank), m.merged};
   }
+  byte_pairs_.assign(size_t(1) << 16, PairMerge{kNoRank, -1});
+  for (size_t a = 0; a < 256; ++a) {
+    for (size_t b = 0; b < 256; ++b) {
+      if (const Entry* e = find(byte_ids[a], byte_ids[b])) byte_pairs_[a << 8 | b] = {e->rank, e->merged};
+    }
+  }
 }
 
 namespace {
@@ -29,13 +35,61 @@ bool later(const BpeScratch::Candidate& a, const BpeScratch::Candidate& b) {
 
 }  // namespace
 
+// Up to this many bytes the rescanning loop is faster than the heap (measured on English).
+constexpr size_t kScanMaxBytes = 48;
+
 void bpe_encode_word(std::string_view word, const std::array<int32_t, 256>& byte_ids,
-                     const MergeTable& merges, BpeScratch& s, std::vector<int32_t>& out) {
-  const uint32_t n = uint32_t(word.size());
-  if (n == 1) {
+                     const MergeTable& merges, BpeScratch& scratch, std::vector<int32_t>& out) {
+  if (word.size() == 1) {
     out.push_back(byte_ids[static_cast<unsigned char>(word[0])]);
-    return;
+  } else if (word.size() <= kScanMaxBytes) {
+    bpe_scan(word, byte_ids, merges, scratch, out);
+  } else {
+    bpe_heap(word, byte_ids, merges, scratch, out);
   }
+}
+
+void bpe_scan(std::string_view word, const std::array<int32_t, 256>& byte_ids, const MergeTable& merges,
+              BpeScratch& s, std::vector<int32_t>& out) {
+  constexpr uint32_t kNone = MergeTable::kNoRank;
+  size_t n = word.size();
+  s.ids.resize(n);
+  s.ranks.resize(n);
+  s.merged.resize(n);
+  for (size_t i = 0; i < n; ++i) s.ids[i] = byte_ids[static_cast<unsigned char>(word[i])];
+  // ranks[i] and merged[i] describe the pair (ids[i], ids[i + 1]).
+  auto look = [&](size_t i) {
+    const auto* e = merges.find(s.ids[i], s.ids[i + 1]);
+    s.ranks[i] = e ? e->rank : kNone;
+    s.merged[i] = e ? e->merged : -1;
+  };
+  for (size_t i = 0; i + 1 < n; ++i) {
+    MergeTable::PairMerge p = merges.byte_pair(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
+    s.ranks[i] = p.rank;
+    s.merged[i] = p.merged;
+  }
+  while (n > 1) {
+    size_t best = 0;
+    for (size_t i = 1; i + 1 < n; ++i) {
+      if (s.ranks[i] < s.ranks[best]) best = i;
+    }
+    if (s.ranks[best] == kNone) break;
+    s.ids[best] = s.merged[best];
+    for (size_t i = best + 1; i + 1 < n; ++i) {
+      s.ids[i] = s.ids[i + 1];
+      s.ranks[i] = s.ranks[i + 1];
+      s.merged[i] = s.merged[i + 1];
+    }
+    --n;
+    if (best > 0) look(best - 1);
+    if (best + 1 < n) look(best);
+  }
+  out.insert(out.end(), s.ids.begin(), s.ids.begin() + ptrdiff_t(n));
+}
+
+void bpe_heap(std::string_view word, const std::array<int32_t, 256>& byte_ids, const MergeTable& merges,
+              BpeScratch& s, std::vector<int32_t>& out) {
+  const uint32_t n = uint32_t(word.size());
   s.ids.resize(n);
   s.prev.resize(n);
   s.next.resize(n);
@@ -45,8 +99,16 @@ void bpe_encode_word(std::string_view word, const std::array<int32_t, 256>& byte
     s.prev[i] = i - 1;  // wraps to UINT32_MAX for the first symbol: "none"
     s.next[i] = i + 1;
   }
+  auto push = [&](uint32_t pos) {
+    int32_t left = s.ids[pos], right = s.ids[s.next[pos]];
+    if (const auto* e = merges.find(left, right)) {
+      s.heap.push_back({e->rank, pos, left, right, e->merged});
+      std::push_heap(s.heap.begin(), s.heap.end(), later);
+    }
+  };
   for (uint32_t i = 0; i + 1 < n; ++i) {
-    if (const auto* e = merges.find(s.ids[i], s.ids[i + 1])) s.heap.push_back({e->rank, i});
+    MergeTable::PairMerge p = merges.byte_pair(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
+    if (p.rank != MergeTable::kNoRank) s.heap.push_back({p.rank, i, s.ids[i], s.ids[i + 1], p.merged});
   }
   std::make_heap(s.heap.begin(), s.heap.end(), later);
   while (!s.heap.empty()) {
@@ -55,26 +117,13 @@ void bpe_encode_word(std::string_view word, const std::array<int32_t, 256>& byte
     s.heap.pop_back();
     const uint32_t pos = top.pos;
     const uint32_t right = s.next[pos];
-    // Candidates go stale when a neighbour merged first; the pair's current rank tells.
-    if (s.ids[pos] < 0 || right >= n) continue;
-    const auto* e = merges.find(s.ids[pos], s.ids[right]);
-    if (!e || e->rank != top.rank) continue;
-    s.ids[pos] = e->merged;
+    if (right >= n || s.ids[pos] != top.left || s.ids[right] != top.right) continue;
+    s.ids[pos] = top.merged;
     s.ids[right] = -1;
     s.next[pos] = s.next[right];
     if (s.next[pos] < n) s.prev[s.next[pos]] = pos;
-    if (s.prev[pos] < n) {
-      if (const auto* l = merges.find(s.ids[s.prev[pos]], s.ids[pos])) {
-        s.heap.push_back({l->rank, s.prev[pos]});
-        std::push_heap(s.heap.begin(), s.heap.end(), later);
-      }
-    }
-    if (s.next[pos] < n) {
-      if (const auto* r = merges.find(s.ids[pos], s.ids[s.next[pos]])) {
-        s.heap.push_back({r->rank, pos});
-        std::push_heap(s.heap.begin(), s.heap.end(), later);
-      }
-    }
+    if (s.prev[pos] < n) push(s.prev[pos]);
+    if (s.next[pos] < n) push(pos);
   }
   for (uint32_t i = 0; i < n; i = s.next[i]) out.push_back(s.ids[i]);
 }

@@ -11,9 +11,25 @@ constexpr const char* kVisionStart = "<|vision_start|>";
 constexpr const char* kVisionEnd = "<|vision_end|>";
 constexpr const char* kImagePad = "<|image_pad|>";
 
-// Renders the template; each image contributes `pads(item)` copies of the pad token.
-template <typename PadCount>
-std::string render(const std::vector<ChatMessage>& messages, const ChatOptions& options, PadCount pads) {
+int32_t required_id(const Tokenizer& tokenizer, const char* content) {
+  auto id = tokenizer.token_id(content);
+  if (!id || !tokenizer.is_added(*id)) {
+    throw Error(std::string("chat template: the tokenizer has no ") + content + " token");
+  }
+  return *id;
+}
+
+}  // namespace
+
+int32_t image_pad_count(int64_t height, int64_t width) {
+  if (height < 32 || width < 32 || height % 32 || width % 32) {
+    throw Error("image size " + std::to_string(height) + "x" + std::to_string(width) +
+                " is not a positive multiple of 32");
+  }
+  return int32_t((height / 32) * (width / 32));
+}
+
+std::string render_chat(const std::vector<ChatMessage>& messages, const ChatOptions& options) {
   std::string out;
   int image_number = 0;
   for (size_t i = 0; i < messages.size(); ++i) {
@@ -35,7 +51,7 @@ std::string render(const std::vector<ChatMessage>& messages, const ChatOptions& 
       ++image_number;
       if (options.add_vision_id) out += "Picture " + std::to_string(image_number) + ": ";
       out += kVisionStart;
-      for (int32_t k = 0, n = pads(item); k < n; ++k) out += kImagePad;
+      out += kImagePad;
       out += kVisionEnd;
     }
     out += kImEnd;
@@ -48,63 +64,44 @@ std::string render(const std::vector<ChatMessage>& messages, const ChatOptions& 
   return out;
 }
 
-int32_t required_id(const Tokenizer& tokenizer, const char* content) {
-  auto id = tokenizer.token_id(content);
-  if (!id || !tokenizer.is_added(*id)) {
-    throw Error(std::string("chat template: the tokenizer has no ") + content + " token");
-  }
-  return *id;
-}
-
-}  // namespace
-
-int32_t image_pad_count(int64_t height, int64_t width) {
-  if (height < 32 || width < 32 || height % 32 || width % 32) {
-    throw Error("image size " + std::to_string(height) + "x" + std::to_string(width) +
-                " is not a positive multiple of 32");
-  }
-  return int32_t((height / 32) * (width / 32));
-}
-
-std::string render_chat(const std::vector<ChatMessage>& messages, const ChatOptions& options) {
-  return render(messages, options, [](const ChatItem&) { return 1; });
-}
-
 ChatPrompt build_chat_prompt(const Tokenizer& tokenizer, const std::vector<ChatMessage>& messages,
                              const ChatOptions& options) {
   const int32_t vision_start = required_id(tokenizer, kVisionStart);
+  const int32_t vision_end = required_id(tokenizer, kVisionEnd);
   const int32_t image_pad = required_id(tokenizer, kImagePad);
   required_id(tokenizer, kImStart);
   required_id(tokenizer, kImEnd);
-  required_id(tokenizer, kVisionEnd);
 
   ChatPrompt prompt;
   prompt.text = render_chat(messages, options);
-  // Encoding the whole expanded text (rather than gluing pieces) keeps every added-token rule of
-  // the tokenizer in force exactly as HF's processor applies it.
-  prompt.ids = tokenizer.encode(render(messages, options, [](const ChatItem& item) { return item.image_tokens; }));
-
-  std::vector<int32_t> expected;
+  // The text is encoded with one pad per image, and each pad id is then repeated. This equals
+  // encoding the expanded text: consecutive pads are separate added-token matches with nothing
+  // between them, and their neighbours end and start with '>' and '<', so no added-token rule
+  // sees a difference.
+  std::vector<int32_t> counts;
   for (const ChatMessage& m : messages) {
     for (const ChatItem& item : m.items) {
-      if (item.is_image) expected.push_back(item.image_tokens);
+      if (item.is_image) counts.push_back(item.image_tokens);
     }
   }
-  size_t pads_seen = 0;
-  for (size_t i = 0; i < prompt.ids.size(); ++i) {
-    if (prompt.ids[i] == image_pad) ++pads_seen;
-    if (prompt.ids[i] != vision_start || i + 1 >= prompt.ids.size() || prompt.ids[i + 1] != image_pad) continue;
-    size_t begin = i + 1, end = begin;
-    while (end < prompt.ids.size() && prompt.ids[end] == image_pad) ++end;
-    prompt.images.push_back({begin, int32_t(end - begin)});
+  std::vector<int32_t> ids = tokenizer.encode(prompt.text);
+  size_t total = ids.size();
+  for (int32_t n : counts) total += size_t(n) - 1;
+  prompt.ids.reserve(total);
+  size_t image = 0;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] != image_pad) {
+      prompt.ids.push_back(ids[i]);
+      continue;
+    }
+    if (image == counts.size() || i == 0 || ids[i - 1] != vision_start || i + 1 == ids.size() || ids[i + 1] != vision_end) {
+      throw Error("chat template: the text items contain vision tokens of their own");
+    }
+    prompt.images.push_back({prompt.ids.size(), counts[image]});
+    prompt.ids.insert(prompt.ids.end(), size_t(counts[image]), image_pad);
+    ++image;
   }
-  size_t pads_expected = 0;
-  for (int32_t n : expected) pads_expected += size_t(n);
-  bool spans_match = prompt.images.size() == expected.size();
-  for (size_t k = 0; spans_match && k < expected.size(); ++k) spans_match = prompt.images[k].count == expected[k];
-  if (!spans_match || pads_seen != pads_expected) {
-    throw Error("chat template: the text items contain vision tokens of their own");
-  }
+  if (image != counts.size()) throw Error("chat template: the text items contain vision tokens of their own");
   return prompt;
 }
 

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <bit>
-#include <deque>
+#include <forward_list>
 
 #include "taihri/error.h"
 #include "tokenizer/byte_level.h"
@@ -61,7 +61,7 @@ class WordCache {
   };
   void grow() {
     std::vector<Slot> old = std::move(slots_);
-    slots_.assign(std::max<size_t>(1024, old.size() * 2), Slot{});
+    slots_.assign(std::max<size_t>(64, old.size() * 2), Slot{});
     mask_ = slots_.size() - 1;
     for (const Slot& s : old) {
       if (!s.word.data()) continue;
@@ -80,8 +80,8 @@ struct EncodeState {
   WordCache cache;
   std::vector<AddedTokenMatcher::Piece> pieces;
   std::vector<AddedTokenMatcher::Piece> inner;
-  // NFC results stay alive for the whole call: the cache points into them.
-  std::deque<std::string> normalized;
+  // NFC results stay alive (and in place) for the whole call: the cache points into them.
+  std::forward_list<std::string> normalized;
 };
 
 void encode_words(const Tokenizer::Model& m, std::string_view text, EncodeState& st,
@@ -117,8 +117,8 @@ void encode_segment(const Tokenizer::Model& m, std::string_view raw, EncodeState
                     std::vector<int32_t>& ids) {
   std::string_view text = raw;
   if (m.nfc && !unicode::is_nfc_quick(raw)) {
-    st.normalized.push_back(unicode::nfc(raw));
-    text = st.normalized.back();
+    st.normalized.push_front(unicode::nfc(raw));
+    text = st.normalized.front();
   }
   if (m.normalized_matcher.empty()) {
     encode_words(m, text, st, ids);
@@ -193,7 +193,7 @@ std::shared_ptr<const Tokenizer::Model> finish_model(std::unique_ptr<Tokenizer::
       fail("merge " + std::to_string(rank) + " does not produce the concatenation of its parts");
     }
   }
-  m.merge_table = MergeTable(m.merges);
+  m.merge_table = MergeTable(m.merges, m.byte_ids);
 
   m.size = vocab_count;
   for (size_t i = 0; i < m.added.size(); ++i) {

@@ -150,7 +150,10 @@ bool is_nfc_quick(std::string_view s) {
   return true;
 }
 
-std::string nfc(std::string_view s) {
+namespace {
+
+// The full algorithm on one stretch of text: decompose, reorder marks, compose.
+void nfc_stretch(std::string_view s, std::string& result) {
   std::vector<char32_t> chars;
   chars.reserve(s.size());
   for (size_t i = 0; i < s.size();) {
@@ -166,7 +169,7 @@ std::string nfc(std::string_view s) {
     }
     size_t j = i;
     while (j < chars.size() && combining_class(chars[j]) != 0) ++j;
-    std::stable_sort(chars.begin() + i, chars.begin() + j,
+    std::stable_sort(chars.begin() + ptrdiff_t(i), chars.begin() + ptrdiff_t(j),
                      [](char32_t a, char32_t b) { return combining_class(a) < combining_class(b); });
     i = j;
   }
@@ -191,9 +194,38 @@ std::string nfc(std::string_view s) {
     last_class = cls;
     out.push_back(c);
   }
-  std::string result;
-  result.reserve(s.size());
   for (char32_t c : out) append_utf8(result, c);
+}
+
+}  // namespace
+
+std::string nfc(std::string_view s) {
+  // A safe code point never combines with what precedes it, so the text splits before each one
+  // into stretches that normalize independently: only stretches holding an unsafe code point
+  // (from the safe one before it up to the next safe one) need the full algorithm.
+  std::string result;
+  result.reserve(s.size() + 8);
+  size_t copied = 0;      // s[0, copied) is in result
+  size_t last_safe = 0;   // start of the latest safe code point
+  size_t i = 0;
+  while (i < s.size()) {
+    CodePoint c = static_cast<unsigned char>(s[i]) < 0x80 ? CodePoint{char32_t(s[i]), 1} : decode_valid(s.data() + i);
+    if (flags(c.cp) & kNfcSafe) {
+      last_safe = i;
+      i += c.len;
+      continue;
+    }
+    size_t begin = std::max(last_safe, copied), end = i + c.len;
+    while (end < s.size()) {
+      CodePoint d = decode_valid(s.data() + end);
+      if (flags(d.cp) & kNfcSafe) break;
+      end += d.len;
+    }
+    result.append(s.data() + copied, begin - copied);
+    nfc_stretch(s.substr(begin, end - begin), result);
+    copied = i = end;
+  }
+  result.append(s.data() + copied, s.size() - copied);
   return result;
 }
 

@@ -81,11 +81,11 @@ TEST(ChatTemplate, TurnsVisionIdsAndGenerationPrompt) {
     EXPECT_EQ(prompt.ids[span.begin - 1], 151652);
     EXPECT_EQ(prompt.ids[span.begin + size_t(span.count)], 151653);
   }
-  // The ids decode to the text with each image's pad repeated.
+  // The ids are those of the text with each image's pad repeated, and decode back to it.
   std::string expanded = prompt.text;
   const std::string pad = "<|image_pad|>";
-  size_t first = expanded.find(pad);
-  expanded.insert(first, pad + pad + pad);
+  expanded.insert(expanded.find(pad), pad + pad + pad);
+  EXPECT_EQ(prompt.ids, qwen3().encode(expanded));
   EXPECT_EQ(qwen3().decode(prompt.ids), expanded);
 }
 

@@ -69,6 +69,9 @@ TEST(Unicode, NfcSequences) {
   EXPECT_EQ(unicode::nfc(utf8({0x958})), utf8({0x915, 0x93C}));
   // A composite newer than HF's Unicode 9.0 data is left alone, as HF leaves it.
   EXPECT_EQ(unicode::nfc(utf8({0x11935, 0x11930})), utf8({0x11935, 0x11930}));
+  // Only the stretches around unsafe code points change; the text between them is kept.
+  EXPECT_EQ(unicode::nfc(utf8({'a', 'b', ' ', 'e', 0x301, ' ', 0x1100, 0x1161, 'x', 'q', 0x307, 0x323, '!', 0x958})),
+            utf8({'a', 'b', ' ', 0xE9, ' ', 0xAC00, 'x', 'q', 0x323, 0x307, '!', 0x915, 0x93C}));
   // Marks with no starter before them.
   EXPECT_EQ(unicode::nfc(utf8({0x301, 'a'})), utf8({0x301, 'a'}));
   EXPECT_TRUE(unicode::is_nfc_quick("plain ascii"));
