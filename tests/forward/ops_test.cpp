@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "kernels/ops.h"
@@ -75,7 +76,15 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(AttentionCase{1, 1, 8, false, 0}, AttentionCase{5, 63, 16, false, 0},
                       AttentionCase{7, 64, 16, false, 0}, AttentionCase{3, 65, 8, false, 0},
                       AttentionCase{9, 300, 64, false, 0}, AttentionCase{70, 70, 16, true, 0},
-                      AttentionCase{1, 130, 16, true, 129}, AttentionCase{4, 200, 8, true, 196}));
+                      AttentionCase{1, 130, 16, true, 129}, AttentionCase{4, 200, 8, true, 196}),
+    [](const ::testing::TestParamInfo<AttentionCase>& info) {
+      const AttentionCase& c = info.param;
+      std::string name = "q";
+      name.append(std::to_string(c.n_q)).append("_k").append(std::to_string(c.n_k));
+      name.append("_d").append(std::to_string(c.head_dim));
+      if (c.causal) name.append("_causal_at").append(std::to_string(c.q_pos0));
+      return name;
+    });
 
 TEST(Ops, AttentionMemoryDoesNotGrowWithKeys) {
   // 7,744 keys (a 1408x1408 image): the result must still be a proper convex combination of v.
