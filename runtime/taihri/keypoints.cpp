@@ -316,7 +316,8 @@ class AnswerParser {
     for (int b : e.bins) in_range = in_range && b != kBinOverflow;
     if (e.malformed || static_cast<int>(e.bins.size()) != dims || !in_range) {
       answer_.problems.push_back(
-          name + ": malformed " + label + " entry (" + std::to_string(e.bins.size()) + " bins" +
+          name + ": malformed " + label + " entry (" + std::to_string(e.bins.size()) + " of " +
+          std::to_string(dims) + " bins" +
           (in_range ? "" : ", one above 999") + (e.malformed ? ", stray text" : "") +
           "); not visible");
       return;

@@ -1,0 +1,81 @@
+// `taihri align`: moves a root-relative body mesh into the camera frame by aligning its joints to
+// TAIHRI's predicted anchors (taihri/mesh_align.h), and reports the residual at each anchor.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/command.h"
+#include "apps/flags.h"
+#include "taihri/error.h"
+#include "taihri/keypoints.h"
+#include "taihri/mesh_align.h"
+
+namespace {
+
+const char kUsage[] =
+    "usage: taihri align --mesh body.obj --mesh-joints joints.json --anchors result.json\n"
+    "                    [--joints a,b,c] [--scale] --out aligned.obj\n"
+    "  --mesh F         the root-relative mesh (OBJ, metres)\n"
+    "  --mesh-joints F  its joints: {name: [x, y, z]} or 22+ points in SMPL order\n"
+    "  --anchors F      a taihri result (its keypoints_3d) or {name: [x, y, z]}, camera frame\n"
+    "  --joints LIST    the anchors to use (default: every joint both files have)\n"
+    "  --scale          also fit a uniform scale (2 or more anchors)\n"
+    "  --out F          the aligned mesh (OBJ)\n"
+    "1 anchor: translation; 2: plus the least-turn rotation; 3+: least-squares rigid fit.\n";
+
+}  // namespace
+
+TAIHRI_COMMAND(align, "move a root-relative mesh into the camera frame onto predicted anchors") {
+  const taihri::app::Flags flags(args, {"mesh", "mesh-joints", "anchors", "joints", "out"},
+                                 {"help", "scale"});
+  if (flags.has("help")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  if (!flags.positionals().empty()) {
+    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
+  }
+  const std::string out_path = flags.require("out");
+  const taihri::ObjMesh mesh = taihri::read_obj(flags.require("mesh"));
+  const auto mesh_joints = taihri::read_mesh_joints(flags.require("mesh-joints"));
+  const auto anchors = taihri::read_anchor_joints(flags.require("anchors"));
+
+  std::vector<int> joints;
+  if (auto list = flags.get("joints")) {
+    joints = taihri::parse_joint_list(*list);
+    for (int j : joints) {
+      const std::string name(taihri::kJointNames[static_cast<size_t>(j)]);
+      if (!anchors.count(j)) throw taihri::Error("the anchors have no visible " + name);
+      if (!mesh_joints.count(j)) throw taihri::Error("the mesh joints have no " + name);
+    }
+  } else {
+    for (const auto& [j, p] : anchors) {
+      if (mesh_joints.count(j)) joints.push_back(j);
+    }
+    if (joints.empty()) throw taihri::Error("the anchors and mesh joints share no joint");
+  }
+  std::vector<taihri::Vec3> from, to;
+  for (int j : joints) {
+    from.push_back(mesh_joints.at(j));
+    to.push_back(anchors.at(j));
+  }
+  const taihri::Alignment alignment = taihri::align_to_anchors(from, to, flags.has("scale"));
+  taihri::write_obj(taihri::transform_mesh(mesh, alignment.transform), out_path);
+
+  nlohmann::ordered_json report;
+  report["method"] = taihri::align_method_name(alignment.method);
+  report["scale"] = alignment.transform.scale;
+  report["rotation"] = alignment.transform.rotation;
+  report["translation"] = alignment.transform.translation;
+  nlohmann::ordered_json residuals = nlohmann::ordered_json::object();
+  for (size_t i = 0; i < joints.size(); ++i) {
+    residuals[std::string(taihri::kJointNames[static_cast<size_t>(joints[i])])] =
+        alignment.residuals[i] * 1000.0;
+  }
+  report["residual_mm"] = std::move(residuals);
+  report["out"] = out_path;
+  std::puts(report.dump(2).c_str());
+  return 0;
+}
