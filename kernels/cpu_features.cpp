@@ -29,11 +29,12 @@ CpuFeatures detect() {
   bool zmm_state = (xcr0 & 0xE6) == 0xE6;
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return f;
   bool avx2 = b & (1u << 5);
-  bool avx512f = b & (1u << 16), avx512dq = b & (1u << 17), avx512bw = b & (1u << 30),
+  bool avx512f = b & (1u << 16), avx512dq = b & (1u << 17), avx512cd = b & (1u << 28),
+       avx512bw = b & (1u << 30),
        avx512vl = b & (1u << 31);
   bool vnni = c & (1u << 11);
   f.avx2 = ymm_state && avx2 && fma && f16c;
-  f.avx512 = f.avx2 && zmm_state && avx512f && avx512dq && avx512bw && avx512vl;
+  f.avx512 = f.avx2 && zmm_state && avx512f && avx512cd && avx512dq && avx512bw && avx512vl;
   f.avx512vnni = f.avx512 && vnni;
   unsigned a1, b1, c1, d1;
   if (__get_cpuid_count(7, 1, &a1, &b1, &c1, &d1)) f.avx512bf16 = f.avx512 && (a1 & (1u << 5));

@@ -8,7 +8,7 @@ namespace taihri::kernels {
 struct CpuFeatures {
   // x86-64
   bool avx2 = false;        // with FMA and F16C
-  bool avx512 = false;      // F, BW, DQ, VL with ZMM state enabled by the OS
+  bool avx512 = false;      // F, CD, BW, DQ, VL with ZMM state enabled by the OS
   bool avx512vnni = false;
   bool avx512bf16 = false;
   // aarch64

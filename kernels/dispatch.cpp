@@ -6,6 +6,7 @@
 
 #include "kernels/cpu_features.h"
 #include "kernels/kernel_table.h"
+#include "kernels/ops_generic.h"
 #include "taihri/error.h"
 
 namespace taihri::kernels {
@@ -27,6 +28,19 @@ KernelTable make_table(Isa isa) {
   set(WeightFormat::Q4_0, generic::q4_tile, "generic");
   t.quantize = generic::quantize_rows;
   t.quantize_name = "generic";
+  t.ops.name = "generic";
+  t.ops.matmul_f32 = matmul_f32_generic;
+  t.ops.matmul_bf16w = matmul_bf16w_generic;
+  t.ops.rmsnorm = rmsnorm_generic;
+  t.ops.layernorm = layernorm_generic;
+  t.ops.softmax = softmax_generic;
+  t.ops.gelu_tanh = gelu_tanh_generic;
+  t.ops.gelu_erf = gelu_erf_generic;
+  t.ops.silu = silu_generic;
+  t.ops.silu_mul = silu_mul_generic;
+  t.ops.add_inplace = add_inplace_generic;
+  t.ops.rope_rotate_half = rope_rotate_half_generic;
+  t.ops.attention_f32 = attention_f32_generic;
 #if defined(__x86_64__)
   if (isa >= Isa::Avx2 && isa <= Isa::Avx512Bf16) {
     set(WeightFormat::F32, avx2::f32_tile, "avx2 fma 4x16");
@@ -35,6 +49,7 @@ KernelTable make_table(Isa isa) {
     set(WeightFormat::Q4_0, avx2::q4_tile, "avx2 maddubs 2x8");
     t.quantize = avx2::quantize_rows;
     t.quantize_name = "avx2";
+    t.ops = avx2::ops_table();
   }
   if (isa >= Isa::Avx512 && isa <= Isa::Avx512Bf16) {
     set(WeightFormat::F32, avx512::f32_tile, "avx512 fma 4x32");
@@ -43,6 +58,7 @@ KernelTable make_table(Isa isa) {
     set(WeightFormat::Q4_0, avx512::q4_tile, "avx512bw maddubs 4x32");
     t.quantize = avx512::quantize_rows;
     t.quantize_name = "avx512";
+    t.ops = avx512::ops_table();
   }
   if (isa >= Isa::Avx512Vnni && isa <= Isa::Avx512Bf16) {
     set(WeightFormat::Q8_0, avx512vnni::q8_tile, "avx512vnni vpdpbusd 4x32");
@@ -60,6 +76,7 @@ KernelTable make_table(Isa isa) {
     set(WeightFormat::Q4_0, neon::q4_tile, "neon smull+sadalp 2x16");
     t.quantize = neon::quantize_rows;
     t.quantize_name = "neon";
+    t.ops = neon::ops_table();
   }
   if (isa >= Isa::Dotprod && isa <= Isa::I8mm) {
     set(WeightFormat::Q8_0, dotprod::q8_tile, "dotprod sdot 2x16");
@@ -171,6 +188,8 @@ const KernelTable& active_kernels() {
 
 Isa active_isa() { return active_kernels().isa; }
 
+const OpsTable& active_ops() { return active_kernels().ops; }
+
 void set_isa(Isa isa) {
   check_supported(isa);
   Active& a = active();
@@ -187,6 +206,7 @@ std::string describe_kernels() {
     s += std::string("\n  matmul ") + format_name(f) + ": " + t.tile_name[int(f)];
   }
   s += std::string("\n  activation quantization: ") + t.quantize_name;
+  s += std::string("\n  f32 ops (norms, activations, softmax, rope, attention): ") + t.ops.name;
   return s;
 }
 

@@ -6,6 +6,7 @@
 
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
+#include "kernels/ops_table.h"
 
 namespace taihri::kernels {
 
@@ -39,6 +40,7 @@ struct KernelTable {
   QuantizeFn quantize = nullptr;
   const char* quantize_name = nullptr;
   bool bf16_wants_bf16_activations = false;
+  OpsTable ops;
 };
 
 const KernelTable& active_kernels();

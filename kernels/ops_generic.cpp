@@ -87,8 +87,8 @@ void matmul_f32_generic(const float* x, const float* w, const float* bias, float
   }
 }
 
-void matmul_bf16w_generic(const float* x, const uint16_t* w, const float* bias, float* y,
-                          int64_t M, int64_t N, int64_t K) {
+void matmul_bf16w_generic(const float* x, const uint16_t* w, const float* bias, float* y, int64_t M,
+                          int64_t N, int64_t K) {
   for (int64_t m = 0; m < M; ++m) {
     const float* xr = x + m * K;
     for (int64_t n = 0; n < N; ++n) {
@@ -218,40 +218,6 @@ void attention_f32_generic(const float* q, int64_t q_stride, const float* k, con
     float* oi = out + i * out_stride;
     for (int64_t d = 0; d < head_dim; ++d) oi[d] = visible > 0 ? acc[d] / running_sum : 0.0f;
   }
-}
-
-// The public entry points run the scalar path until a SIMD dispatcher takes them over.
-void matmul_f32(const float* x, const float* w, const float* bias, float* y, int64_t M, int64_t N,
-                int64_t K) {
-  matmul_f32_generic(x, w, bias, y, M, N, K);
-}
-void matmul_bf16w(const float* x, const uint16_t* w, const float* bias, float* y, int64_t M,
-                  int64_t N, int64_t K) {
-  matmul_bf16w_generic(x, w, bias, y, M, N, K);
-}
-void rmsnorm(const float* x, const float* weight, float* y, int64_t rows, int64_t dim, float eps) {
-  rmsnorm_generic(x, weight, y, rows, dim, eps);
-}
-void layernorm(const float* x, const float* weight, const float* bias, float* y, int64_t rows,
-               int64_t dim, float eps) {
-  layernorm_generic(x, weight, bias, y, rows, dim, eps);
-}
-void softmax(float* x, int64_t n) { softmax_generic(x, n); }
-void gelu_tanh(float* x, int64_t n) { gelu_tanh_generic(x, n); }
-void gelu_erf(float* x, int64_t n) { gelu_erf_generic(x, n); }
-void silu(float* x, int64_t n) { silu_generic(x, n); }
-void silu_mul(const float* gate, const float* up, float* out, int64_t n) {
-  silu_mul_generic(gate, up, out, n);
-}
-void add_inplace(float* y, const float* x, int64_t n) { add_inplace_generic(y, x, n); }
-void rope_rotate_half(float* x, const float* cos, const float* sin, int64_t head_dim) {
-  rope_rotate_half_generic(x, cos, sin, head_dim);
-}
-void attention_f32(const float* q, int64_t q_stride, const float* k, const float* v,
-                   int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
-                   int64_t head_dim, float scale, bool causal, int64_t q_pos0) {
-  attention_f32_generic(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale,
-                        causal, q_pos0);
 }
 
 }  // namespace taihri::kernels

@@ -5,17 +5,15 @@
 
 namespace taihri::kernels::avx2 {
 
-// 12 independent chains cover the latency of the sequence on current cores.
+// 12 independent chains, each feeding its own bytes back into the product so that no two
+// chains compute the same value (which the compiler would share).
 double int8_dot_peak_loop(int64_t iterations) {
   __m256i acc[12];
   for (int i = 0; i < 12; ++i) acc[i] = _mm256_set1_epi32(i);
-  __m256i w = _mm256_set1_epi8(3);
-  const __m256i x = _mm256_set1_epi8(-2), ones = _mm256_set1_epi16(1);
+  const __m256i w = _mm256_set1_epi8(3), ones = _mm256_set1_epi16(1);
   for (int64_t it = 0; it < iterations; ++it) {
-    // Opaque to the compiler, so the products are not hoisted out of the loop.
-    __asm__ volatile("" : "+x"(w));
     for (int i = 0; i < 12; ++i) {
-      acc[i] = _mm256_add_epi32(acc[i], _mm256_madd_epi16(_mm256_maddubs_epi16(w, x), ones));
+      acc[i] = _mm256_add_epi32(acc[i], _mm256_madd_epi16(_mm256_maddubs_epi16(w, acc[i]), ones));
     }
   }
   __m256i s = acc[0];

@@ -1,0 +1,257 @@
+// The f32 ops of kernels/ops.h written once over an xsimd architecture; ops__<isa>.cpp
+// instantiate them with their own batch type. Included only by those files; everything is in
+// an anonymous namespace so no instantiation is shared between files with different ISA flags.
+#pragma once
+
+#include <xsimd/xsimd.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "kernels/ops.h"
+#include "kernels/ops_table.h"
+
+namespace taihri::kernels {
+namespace {
+
+template <class Arch>
+struct SimdOps {
+  using B = xsimd::batch<float, Arch>;
+  static constexpr int64_t W = int64_t(B::size);
+
+  // f over x[0..n) in place; the tail goes through a zero-padded batch.
+  template <class F>
+  static void map(float* x, int64_t n, F f) {
+    int64_t i = 0;
+    for (; i + W <= n; i += W) f(B::load_unaligned(x + i)).store_unaligned(x + i);
+    if (i < n) {
+      alignas(64) float buf[W] = {};
+      std::copy(x + i, x + n, buf);
+      f(B::load_unaligned(buf)).store_unaligned(buf);
+      std::copy(buf, buf + (n - i), x + i);
+    }
+  }
+
+  static float dot(const float* a, const float* b, int64_t n) {
+    B acc0(0.0f), acc1(0.0f);
+    int64_t i = 0;
+    for (; i + 2 * W <= n; i += 2 * W) {
+      acc0 = xsimd::fma(B::load_unaligned(a + i), B::load_unaligned(b + i), acc0);
+      acc1 = xsimd::fma(B::load_unaligned(a + i + W), B::load_unaligned(b + i + W), acc1);
+    }
+    for (; i + W <= n; i += W) acc0 = xsimd::fma(B::load_unaligned(a + i), B::load_unaligned(b + i), acc0);
+    float s = xsimd::reduce_add(acc0 + acc1);
+    for (; i < n; ++i) s += a[i] * b[i];
+    return s;
+  }
+
+  static float sum_squares(const float* x, int64_t n) { return dot(x, x, n); }
+
+  static void rmsnorm(const float* x, const float* weight, float* y, int64_t rows, int64_t dim, float eps) {
+    for (int64_t r = 0; r < rows; ++r) {
+      const float* xr = x + r * dim;
+      float* yr = y + r * dim;
+      const B inv(1.0f / std::sqrt(sum_squares(xr, dim) / float(dim) + eps));
+      int64_t i = 0;
+      for (; i + W <= dim; i += W) {
+        (B::load_unaligned(weight + i) * (B::load_unaligned(xr + i) * inv)).store_unaligned(yr + i);
+      }
+      for (; i < dim; ++i) yr[i] = weight[i] * (xr[i] * inv.get(0));
+    }
+  }
+
+  static void layernorm(const float* x, const float* weight, const float* bias, float* y, int64_t rows,
+                        int64_t dim, float eps) {
+    for (int64_t r = 0; r < rows; ++r) {
+      const float* xr = x + r * dim;
+      float* yr = y + r * dim;
+      B s(0.0f);
+      int64_t i = 0;
+      for (; i + W <= dim; i += W) s += B::load_unaligned(xr + i);
+      float sum = xsimd::reduce_add(s);
+      for (; i < dim; ++i) sum += xr[i];
+      const float mean = sum / float(dim);
+      const B mb(mean);
+      B v(0.0f);
+      for (i = 0; i + W <= dim; i += W) {
+        const B d = B::load_unaligned(xr + i) - mb;
+        v = xsimd::fma(d, d, v);
+      }
+      float var = xsimd::reduce_add(v);
+      for (; i < dim; ++i) var += (xr[i] - mean) * (xr[i] - mean);
+      const float inv_std = 1.0f / std::sqrt(var / float(dim) + eps);
+      const B ib(inv_std);
+      for (i = 0; i + W <= dim; i += W) {
+        const B t = (B::load_unaligned(xr + i) - mb) * ib;
+        xsimd::fma(t, B::load_unaligned(weight + i), B::load_unaligned(bias + i)).store_unaligned(yr + i);
+      }
+      for (; i < dim; ++i) yr[i] = (xr[i] - mean) * inv_std * weight[i] + bias[i];
+    }
+  }
+
+  static void softmax(float* x, int64_t n) {
+    if (n <= 0) return;
+    float max_v = -std::numeric_limits<float>::infinity();
+    int64_t i = 0;
+    B mv(max_v);
+    for (; i + W <= n; i += W) mv = xsimd::max(mv, B::load_unaligned(x + i));
+    max_v = xsimd::reduce_max(mv);
+    for (; i < n; ++i) max_v = std::max(max_v, x[i]);
+    const B mb(max_v);
+    B sb(0.0f);
+    for (i = 0; i + W <= n; i += W) {
+      const B e = xsimd::exp(B::load_unaligned(x + i) - mb);
+      e.store_unaligned(x + i);
+      sb += e;
+    }
+    float sum = xsimd::reduce_add(sb);
+    for (; i < n; ++i) {
+      x[i] = std::exp(x[i] - max_v);
+      sum += x[i];
+    }
+    const float inv = 1.0f / sum;
+    map(x, n, [&](B v) { return v * B(inv); });
+  }
+
+  static void gelu_tanh(float* x, int64_t n) {
+    // PyTorch's approximate='tanh' formula.
+    const B beta(float(M_SQRT2 * M_2_SQRTPI * 0.5)), kappa(0.044715f), half(0.5f), one(1.0f);
+    map(x, n, [&](B v) { return half * v * (one + xsimd::tanh(beta * xsimd::fma(kappa * v, v * v, v))); });
+  }
+
+  static void gelu_erf(float* x, int64_t n) {
+    const B r(float(M_SQRT1_2)), half(0.5f), one(1.0f);
+    map(x, n, [&](B v) { return half * v * (one + xsimd::erf(v * r)); });
+  }
+
+  static B silu_batch(B v) { return v / (B(1.0f) + xsimd::exp(-v)); }
+
+  static void silu(float* x, int64_t n) { map(x, n, silu_batch); }
+
+  static void silu_mul(const float* gate, const float* up, float* out, int64_t n) {
+    int64_t i = 0;
+    for (; i + W <= n; i += W) {
+      (silu_batch(B::load_unaligned(gate + i)) * B::load_unaligned(up + i)).store_unaligned(out + i);
+    }
+    for (; i < n; ++i) out[i] = gate[i] / (1.0f + std::exp(-gate[i])) * up[i];
+  }
+
+  static void add_inplace(float* y, const float* x, int64_t n) {
+    int64_t i = 0;
+    for (; i + W <= n; i += W) (B::load_unaligned(y + i) + B::load_unaligned(x + i)).store_unaligned(y + i);
+    for (; i < n; ++i) y[i] += x[i];
+  }
+
+  static void rope_rotate_half(float* x, const float* cos, const float* sin, int64_t head_dim) {
+    const int64_t half = head_dim / 2;
+    int64_t i = 0;
+    for (; i + W <= half; i += W) {
+      const B a = B::load_unaligned(x + i), b = B::load_unaligned(x + i + half);
+      xsimd::fms(a, B::load_unaligned(cos + i), b * B::load_unaligned(sin + i)).store_unaligned(x + i);
+      xsimd::fma(b, B::load_unaligned(cos + i + half), a * B::load_unaligned(sin + i + half))
+          .store_unaligned(x + i + half);
+    }
+    for (; i < half; ++i) {
+      const float a = x[i], b = x[i + half];
+      x[i] = a * cos[i] - b * sin[i];
+      x[i + half] = b * cos[i + half] + a * sin[i + half];
+    }
+  }
+
+  // The online-softmax attention of ops_generic.cpp with the dot products, the exponentials and
+  // the value accumulation vectorised.
+  static void attention(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
+                        float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
+                        float scale, bool causal, int64_t q_pos0) {
+    constexpr int64_t kKeyTile = 64;
+    alignas(64) float scores[kKeyTile];
+    thread_local std::vector<float> acc_buf;
+    if (acc_buf.size() < size_t(head_dim)) acc_buf.resize(size_t(head_dim));
+    float* acc = acc_buf.data();
+    for (int64_t i = 0; i < n_q; ++i) {
+      const float* qi = q + i * q_stride;
+      const int64_t visible = causal ? std::min(n_k, q_pos0 + i + 1) : n_k;
+      float running_max = -std::numeric_limits<float>::infinity(), running_sum = 0.0f;
+      std::fill(acc, acc + head_dim, 0.0f);
+      for (int64_t j0 = 0; j0 < visible; j0 += kKeyTile) {
+        const int64_t tile = std::min(kKeyTile, visible - j0);
+        float tile_max = -std::numeric_limits<float>::infinity();
+        for (int64_t t = 0; t < tile; ++t) {
+          scores[t] = dot(qi, k + (j0 + t) * kv_stride, head_dim) * scale;
+          tile_max = std::max(tile_max, scores[t]);
+        }
+        const float new_max = std::max(running_max, tile_max);
+        const float correction = std::exp(running_max - new_max);
+        running_sum *= correction;
+        map(acc, head_dim, [&](B a) { return a * B(correction); });
+        map(scores, tile, [&](B s) { return xsimd::exp(s - B(new_max)); });
+        for (int64_t t = 0; t < tile; ++t) {
+          running_sum += scores[t];
+          const float* vj = v + (j0 + t) * kv_stride;
+          const B p(scores[t]);
+          int64_t d = 0;
+          for (; d + W <= head_dim; d += W) {
+            xsimd::fma(p, B::load_unaligned(vj + d), B::load_unaligned(acc + d)).store_unaligned(acc + d);
+          }
+          for (; d < head_dim; ++d) acc[d] += scores[t] * vj[d];
+        }
+        running_max = new_max;
+      }
+      float* oi = out + i * out_stride;
+      const float inv = visible > 0 ? 1.0f / running_sum : 0.0f;
+      for (int64_t d = 0; d < head_dim; ++d) oi[d] = acc[d] * inv;
+    }
+  }
+
+  // Row-major weights: one weight row against every activation row while it is in L1.
+  static void matmul_f32(const float* x, const float* w, const float* bias, float* y, int64_t M, int64_t N,
+                         int64_t K) {
+    for (int64_t n = 0; n < N; ++n) {
+      for (int64_t m = 0; m < M; ++m) {
+        const float s = dot(x + m * K, w + n * K, K);
+        y[m * N + n] = bias ? s + bias[n] : s;
+      }
+    }
+  }
+
+  static void matmul_bf16w(const float* x, const uint16_t* w, const float* bias, float* y, int64_t M,
+                           int64_t N, int64_t K) {
+    thread_local std::vector<float> row;
+    if (row.size() < size_t(K)) row.resize(size_t(K));
+    for (int64_t n = 0; n < N; ++n) {
+      const uint16_t* wr = w + n * K;
+      for (int64_t k = 0; k < K; ++k) {
+        const uint32_t bits = uint32_t(wr[k]) << 16;
+        std::memcpy(&row[size_t(k)], &bits, 4);
+      }
+      for (int64_t m = 0; m < M; ++m) {
+        const float s = dot(x + m * K, row.data(), K);
+        y[m * N + n] = bias ? s + bias[n] : s;
+      }
+    }
+  }
+
+  static OpsTable table(const char* name) {
+    OpsTable t;
+    t.name = name;
+    t.matmul_f32 = matmul_f32;
+    t.matmul_bf16w = matmul_bf16w;
+    t.rmsnorm = rmsnorm;
+    t.layernorm = layernorm;
+    t.softmax = softmax;
+    t.gelu_tanh = gelu_tanh;
+    t.gelu_erf = gelu_erf;
+    t.silu = silu;
+    t.silu_mul = silu_mul;
+    t.add_inplace = add_inplace;
+    t.rope_rotate_half = rope_rotate_half;
+    t.attention_f32 = attention;
+    return t;
+  }
+};
+
+}  // namespace
+}  // namespace taihri::kernels

@@ -1,0 +1,133 @@
+// The dispatched f32 ops of every ISA this CPU runs against their scalar twins
+// (kernels/ops_generic.h), on lengths that leave vector tails.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "kernels/dispatch.h"
+#include "kernels/ops.h"
+#include "kernels/ops_generic.h"
+
+namespace taihri::kernels {
+namespace {
+
+std::vector<float> values(size_t n, uint32_t seed, float scale = 2.0f) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> d(0.0f, scale);
+  std::vector<float> v(n);
+  for (float& x : v) x = d(rng);
+  return v;
+}
+
+void expect_close(const std::vector<float>& got, const std::vector<float>& want, float rel, float abs,
+                  const char* what, Isa isa) {
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t i = 0; i < got.size(); ++i) {
+    ASSERT_NEAR(got[i], want[i], abs + rel * std::fabs(want[i])) << what << " " << isa_name(isa) << " i=" << i;
+  }
+}
+
+const int64_t kLengths[] = {1, 7, 33, 100, 1000};
+
+class EveryIsa : public ::testing::Test {
+ protected:
+  void TearDown() override { set_isa(saved_); }
+  Isa saved_ = active_isa();
+};
+
+TEST_F(EveryIsa, ElementwiseOps) {
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (int64_t n : kLengths) {
+      const std::vector<float> x = values(size_t(n), uint32_t(n));
+      const std::vector<float> u = values(size_t(n), uint32_t(n) + 1);
+      using Unary = void (*)(float*, int64_t);
+      const struct { const char* name; Unary simd, generic; } unary[] = {
+          {"gelu_tanh", gelu_tanh, gelu_tanh_generic},
+          {"gelu_erf", gelu_erf, gelu_erf_generic},
+          {"silu", silu, silu_generic},
+          {"softmax", softmax, softmax_generic},
+      };
+      for (const auto& op : unary) {
+        std::vector<float> a = x, b = x;
+        op.simd(a.data(), n);
+        op.generic(b.data(), n);
+        expect_close(a, b, 4e-6f, 1e-7f, op.name, isa);
+      }
+      std::vector<float> a(x.size()), b(x.size());
+      silu_mul(x.data(), u.data(), a.data(), n);
+      silu_mul_generic(x.data(), u.data(), b.data(), n);
+      expect_close(a, b, 4e-6f, 1e-7f, "silu_mul", isa);
+      a = x;
+      b = x;
+      add_inplace(a.data(), u.data(), n);
+      add_inplace_generic(b.data(), u.data(), n);
+      EXPECT_EQ(a, b) << isa_name(isa);
+    }
+  }
+}
+
+TEST_F(EveryIsa, NormsAndRope) {
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (int64_t dim : kLengths) {
+      const int64_t rows = 3;
+      const std::vector<float> x = values(size_t(rows * dim), 5), w = values(size_t(dim), 6), bias = values(size_t(dim), 7);
+      std::vector<float> a(x.size()), b(x.size());
+      rmsnorm(x.data(), w.data(), a.data(), rows, dim, 1e-6f);
+      rmsnorm_generic(x.data(), w.data(), b.data(), rows, dim, 1e-6f);
+      expect_close(a, b, 2e-5f, 1e-6f, "rmsnorm", isa);
+      layernorm(x.data(), w.data(), bias.data(), a.data(), rows, dim, 1e-6f);
+      layernorm_generic(x.data(), w.data(), bias.data(), b.data(), rows, dim, 1e-6f);
+      expect_close(a, b, 2e-5f, 2e-5f, "layernorm", isa);
+    }
+    for (int64_t head_dim : {2, 64, 72, 128}) {
+      std::vector<float> a = values(size_t(head_dim), 8), b = a;
+      const std::vector<float> c = values(size_t(head_dim), 9, 1.0f), s = values(size_t(head_dim), 10, 1.0f);
+      rope_rotate_half(a.data(), c.data(), s.data(), head_dim);
+      rope_rotate_half_generic(b.data(), c.data(), s.data(), head_dim);
+      expect_close(a, b, 1e-6f, 1e-6f, "rope", isa);
+    }
+  }
+}
+
+TEST_F(EveryIsa, Attention) {
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (bool causal : {false, true}) {
+      const int64_t n_q = 5, n_k = 150, head_dim = 72, stride = 80;
+      const std::vector<float> q = values(size_t(n_q * stride), 1, 0.5f), k = values(size_t(n_k * stride), 2, 0.5f),
+                               v = values(size_t(n_k * stride), 3);
+      std::vector<float> a(size_t(n_q * head_dim)), b(a.size());
+      const float scale = 1.0f / std::sqrt(float(head_dim));
+      attention_f32(q.data(), stride, k.data(), v.data(), stride, a.data(), head_dim, n_q, n_k, head_dim, scale, causal, n_k - n_q);
+      attention_f32_generic(q.data(), stride, k.data(), v.data(), stride, b.data(), head_dim, n_q, n_k, head_dim, scale, causal,
+                            n_k - n_q);
+      expect_close(a, b, 1e-5f, 1e-5f, causal ? "attention causal" : "attention", isa);
+    }
+  }
+}
+
+TEST_F(EveryIsa, RowMajorMatmuls) {
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    const int64_t M = 3, N = 19, K = 77;
+    const std::vector<float> x = values(size_t(M * K), 1), w = values(size_t(N * K), 2), bias = values(size_t(N), 3);
+    std::vector<uint16_t> wb(w.size());
+    for (size_t i = 0; i < w.size(); ++i) wb[i] = f32_to_bf16(w[i]);
+    std::vector<float> a(size_t(M * N)), b(a.size());
+    // Both round K times; the operands are ~N(0, 2), so |sum| terms are ~4 each.
+    const float tol = 2.0f * float(K) * 6e-8f * 4.0f * float(K);
+    matmul_f32(x.data(), w.data(), bias.data(), a.data(), M, N, K);
+    matmul_f32_generic(x.data(), w.data(), bias.data(), b.data(), M, N, K);
+    expect_close(a, b, 0.0f, tol, "matmul_f32", isa);
+    matmul_bf16w(x.data(), wb.data(), bias.data(), a.data(), M, N, K);
+    matmul_bf16w_generic(x.data(), wb.data(), bias.data(), b.data(), M, N, K);
+    expect_close(a, b, 0.0f, tol, "matmul_bf16w", isa);
+  }
+}
+
+}  // namespace
+}  // namespace taihri::kernels
