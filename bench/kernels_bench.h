@@ -10,5 +10,7 @@ enum class KernelSet { None, Core, All };
 
 // Measures the read bandwidth and the per-ISA peaks (printed), then registers the benchmarks.
 void register_kernel_benchmarks(KernelSet set);
+// The f32 ops (norms, softmax, activations, attention) on every ISA path; single thread.
+void register_ops_benchmarks();
 
 }  // namespace taihri::bench

@@ -176,6 +176,7 @@ void register_kernel_benchmarks(KernelSet set) {
   const std::vector<KN> text_4b = {{2560, 4096}, {2560, 1024}, {2560, 19456}, {9728, 2560}, {2560, 151936}};
   const std::vector<KN> vision = {{1024, 3072}, {1024, 1024}, {1024, 4096}, {4096, 1024}, {4096, 4096}, {4096, 2048}};
 
+  register_ops_benchmarks();
   if (set == KernelSet::Core) {
     // The targets on every path, one and two threads.
     for (Isa isa : isas) {

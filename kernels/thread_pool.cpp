@@ -92,7 +92,12 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
   generation_.fetch_add(1, std::memory_order_acq_rel);
   generation_.notify_all();
   work_on_current_job();
-  while (busy_workers_.load(std::memory_order_acquire) != 0) cpu_relax();
+  // A worker that was descheduled (other processes on the cores) may need a time slice to
+  // finish its task: after a short spin, give the core away instead of burning it.
+  for (int spin = 0; busy_workers_.load(std::memory_order_acquire) != 0; ++spin) {
+    if (spin < kSpinIterations) cpu_relax();
+    else std::this_thread::yield();
+  }
 }
 
 }  // namespace taihri::kernels

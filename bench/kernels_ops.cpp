@@ -1,0 +1,105 @@
+// Benchmarks of the dispatched f32 ops: op_<name>/<shape>/<isa>, single thread, with GB/s of
+// data read and written (elementwise ops, norms) or GFLOP/s (attention).
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "bench/kernels_bench.h"
+#include "kernels/dispatch.h"
+#include "kernels/ops.h"
+
+namespace taihri::bench {
+namespace {
+
+using kernels::Isa;
+
+std::vector<float> wave(size_t n, float scale) {
+  std::vector<float> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = scale * std::sin(float(i) * 0.731f);
+  return v;
+}
+
+// Runs body() per iteration and reports `bytes` (or `flops`) per iteration as a rate.
+template <class Body>
+void timed(benchmark::State& state, Isa isa, double bytes, double flops, Body body) {
+  kernels::set_isa(isa);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    body();
+    benchmark::ClobberMemory();
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double it = double(state.iterations());
+  if (bytes > 0) state.counters["GB/s"] = bytes * it / s * 1e-9;
+  if (flops > 0) state.counters["GFLOP/s"] = flops * it / s * 1e-9;
+}
+
+void register_op(const std::string& name, Isa isa, std::function<void(benchmark::State&)> fn) {
+  benchmark::RegisterBenchmark((name + "/" + kernels::isa_name(isa)).c_str(), fn)
+      ->UseRealTime()
+      ->Unit(benchmark::kMicrosecond);
+}
+
+}  // namespace
+
+void register_ops_benchmarks() {
+  for (Isa isa : kernels::supported_isas()) {
+    for (int64_t rows : {1, 512}) {
+      register_op("op_rmsnorm/2048/rows:" + std::to_string(rows), isa, [isa, rows](benchmark::State& st) {
+        const int64_t dim = 2048;
+        std::vector<float> x = wave(size_t(rows * dim), 3.0f), w = wave(size_t(dim), 1.0f);
+        timed(st, isa, double(rows * dim) * 8, 0, [&] { kernels::rmsnorm(x.data(), w.data(), x.data(), rows, dim, 1e-6f); });
+      });
+    }
+    register_op("op_layernorm/1024/rows:1024", isa, [isa](benchmark::State& st) {
+      const int64_t dim = 1024, rows = 1024;
+      std::vector<float> x = wave(size_t(rows * dim), 3.0f), w = wave(size_t(dim), 1.0f), b = wave(size_t(dim), 0.1f);
+      timed(st, isa, double(rows * dim) * 8, 0,
+            [&] { kernels::layernorm(x.data(), w.data(), b.data(), x.data(), rows, dim, 1e-6f); });
+    });
+    register_op("op_softmax/151936", isa, [isa](benchmark::State& st) {
+      const std::vector<float> src = wave(151936, 8.0f);
+      std::vector<float> x = src;
+      timed(st, isa, 151936.0 * 8, 0, [&] {
+        std::copy(src.begin(), src.end(), x.begin());
+        kernels::softmax(x.data(), int64_t(x.size()));
+      });
+    });
+    for (const char* op : {"gelu_tanh", "gelu_erf", "silu"}) {
+      register_op(std::string("op_") + op + "/4194304", isa, [isa, op](benchmark::State& st) {
+        const std::vector<float> src = wave(size_t(1) << 22, 4.0f);
+        std::vector<float> x = src;
+        const std::string name = op;
+        timed(st, isa, double(x.size()) * 8, 0, [&] {
+          std::copy(src.begin(), src.end(), x.begin());
+          if (name == "gelu_tanh") kernels::gelu_tanh(x.data(), int64_t(x.size()));
+          else if (name == "gelu_erf") kernels::gelu_erf(x.data(), int64_t(x.size()));
+          else kernels::silu(x.data(), int64_t(x.size()));
+        });
+      });
+    }
+    // Decode: one query against a 4096-token cache (head_dim 128); ViT: 1024 patches (head_dim 64).
+    register_op("op_attention/decode/n_k:4096/d:128", isa, [isa](benchmark::State& st) {
+      const int64_t n_k = 4096, d = 128;
+      const std::vector<float> q = wave(size_t(d), 0.3f), k = wave(size_t(n_k * d), 0.3f), v = wave(size_t(n_k * d), 1.0f);
+      std::vector<float> out(static_cast<size_t>(d));
+      timed(st, isa, double(2 * n_k * d) * 4, 4.0 * double(n_k * d), [&] {
+        kernels::attention_f32(q.data(), d, k.data(), v.data(), d, out.data(), d, 1, n_k, d, 0.088f, true, n_k - 1);
+      });
+    });
+    register_op("op_attention/vit/n:1024/d:64", isa, [isa](benchmark::State& st) {
+      const int64_t n = 1024, d = 64;
+      const std::vector<float> q = wave(size_t(n * d), 0.3f), k = wave(size_t(n * d), 0.3f), v = wave(size_t(n * d), 1.0f);
+      std::vector<float> out(size_t(n * d));
+      timed(st, isa, 0, 4.0 * double(n) * double(n) * double(d), [&] {
+        kernels::attention_f32(q.data(), d, k.data(), v.data(), d, out.data(), d, n, n, d, 0.125f, false, 0);
+      });
+    });
+  }
+}
+
+}  // namespace taihri::bench
