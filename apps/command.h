@@ -1,5 +1,6 @@
 // Subcommands of the `taihri` program. Each apps/cmd_*.cpp registers one with
-// TAIHRI_COMMAND(name, summary) { ... }; main() dispatches on argv[1].
+// TAIHRI_COMMAND(name, summary) { ... }; main() dispatches on argv[1]. Underscores in the C++
+// name become dashes on the command line (make_random -> `taihri make-random`).
 #pragma once
 
 #include <functional>
@@ -20,7 +21,11 @@ std::map<std::string, Command>& command_table();
 
 struct CommandRegistrar {
   CommandRegistrar(const char* name, const char* summary, CommandFn fn) {
-    command_table()[name] = Command{summary, fn};
+    std::string cli_name = name;
+    for (char& c : cli_name) {
+      if (c == '_') c = '-';
+    }
+    command_table()[cli_name] = Command{summary, fn};
   }
 };
 

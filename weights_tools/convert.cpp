@@ -88,21 +88,24 @@ ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& opt
   ConvertSummary summary;
   ModelConfig config = read_hf_config(hf_dir);
 
-  std::string tok_path = options.tokenizer;
-  if (tok_path.empty()) {
-    fs::path own = fs::path(hf_dir) / "tokenizer.json";
-    if (fs::exists(own)) {
-      tok_path = own.string();
-    } else if (!options.fallback_tokenizer.empty() && fs::exists(options.fallback_tokenizer)) {
-      tok_path = options.fallback_tokenizer;
-      summary.notes.push_back("no tokenizer.json in '" + hf_dir + "': embedded " + tok_path);
-    } else {
-      throw Error("'" + hf_dir + "' has no tokenizer.json; pass --tokenizer <tokenizer.json>");
+  std::shared_ptr<const tok::Tokenizer> tokenizer = options.loaded_tokenizer;
+  if (!tokenizer) {
+    std::string tok_path = options.tokenizer;
+    if (tok_path.empty()) {
+      fs::path own = fs::path(hf_dir) / "tokenizer.json";
+      if (fs::exists(own)) {
+        tok_path = own.string();
+      } else if (!options.fallback_tokenizer.empty() && fs::exists(options.fallback_tokenizer)) {
+        tok_path = options.fallback_tokenizer;
+        summary.notes.push_back("no tokenizer.json in '" + hf_dir + "': embedded " + tok_path);
+      } else {
+        throw Error("'" + hf_dir + "' has no tokenizer.json; pass --tokenizer <tokenizer.json>");
+      }
     }
+    tokenizer = std::make_shared<const tok::Tokenizer>(tok::Tokenizer::from_json_file(tok_path));
   }
-  tok::Tokenizer tokenizer = tok::Tokenizer::from_json_file(tok_path);
-  if (tokenizer.size() > config.text.vocab_size) {
-    throw Error("the tokenizer defines ids up to " + std::to_string(tokenizer.size() - 1) + " but the model has only " +
+  if (tokenizer->size() > config.text.vocab_size) {
+    throw Error("the tokenizer defines ids up to " + std::to_string(tokenizer->size() - 1) + " but the model has only " +
                 std::to_string(config.text.vocab_size) + " embedding rows");
   }
 
@@ -145,7 +148,7 @@ ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& opt
   if (!mismatched.empty()) throw Error("tensor shapes disagree with config.json: " + list(mismatched));
   if (!unexpected.empty()) throw Error("checkpoint has tensors this architecture does not use: " + list(unexpected));
 
-  std::vector<uint8_t> blob = tokenizer.to_blob();
+  std::vector<uint8_t> blob = tokenizer->to_blob();
   writer.begin(config, blob);
   for (size_t i = 0; i < specs.size(); ++i) {
     const TensorSpec& s = specs[i];

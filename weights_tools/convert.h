@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "runtime/model_file.h"
+#include "tokenizer/tokenizer.h"
 
 namespace taihri {
 
@@ -16,6 +17,9 @@ struct ConvertOptions {
   // tokenizer.json to embed; empty: the folder's own, else `fallback_tokenizer`.
   std::string tokenizer;
   std::string fallback_tokenizer;
+  // A tokenizer already loaded (takes precedence over the paths); lets callers that convert
+  // many folders parse tokenizer.json once.
+  std::shared_ptr<const tok::Tokenizer> loaded_tokenizer;
   // Called after each tensor with (done, total) tensor counts, for a progress bar.
   std::function<void(size_t, size_t)> progress;
 };

@@ -39,6 +39,8 @@ ModelWriter& ModelWriter::operator=(ModelWriter&& o) noexcept {
   std::swap(index_, o.index_);
   std::swap(begun_, o.begun_);
   std::swap(finished_, o.finished_);
+  std::swap(open_tensor_remaining_, o.open_tensor_remaining_);
+  std::swap(tensor_open_, o.tensor_open_);
   return *this;
 }
 
@@ -95,7 +97,7 @@ void ModelWriter::begin(const ModelConfig& config, std::span<const uint8_t> toke
 
 void ModelWriter::add_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
                              std::span<const uint8_t> bytes, uint32_t layout, uint32_t layout_param) {
-  if (!begun_ || finished_) throw Error("ModelWriter::add_tensor outside begin/finish");
+  if (!begun_ || finished_ || tensor_open_) throw Error("ModelWriter::add_tensor out of order");
   uint64_t expected = tensor_expected_bytes(dtype, layout, layout_param, shape);
   if (expected != bytes.size()) {
     throw Error("tensor '" + name + "': " + std::to_string(bytes.size()) + " bytes given, " +
@@ -106,9 +108,36 @@ void ModelWriter::add_tensor(const std::string& name, DType dtype, std::span<con
   write(bytes.data(), bytes.size());
 }
 
+void ModelWriter::begin_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
+                               uint32_t layout, uint32_t layout_param) {
+  if (!begun_ || finished_ || tensor_open_) throw Error("ModelWriter::begin_tensor out of order");
+  uint64_t size = tensor_expected_bytes(dtype, layout, layout_param, shape);
+  pad_to(kTensorAlignment);
+  record(name, dtype, shape, size, layout, layout_param);
+  tensor_open_ = true;
+  open_tensor_remaining_ = size;
+}
+
+void ModelWriter::write_tensor_bytes(std::span<const uint8_t> bytes) {
+  if (!tensor_open_) throw Error("ModelWriter::write_tensor_bytes without begin_tensor");
+  if (bytes.size() > open_tensor_remaining_) {
+    throw Error("tensor '" + index_.back().name + "': more bytes written than its shape holds");
+  }
+  write(bytes.data(), bytes.size());
+  open_tensor_remaining_ -= bytes.size();
+}
+
+void ModelWriter::end_tensor() {
+  if (!tensor_open_) throw Error("ModelWriter::end_tensor without begin_tensor");
+  if (open_tensor_remaining_) {
+    throw Error("tensor '" + index_.back().name + "': " + std::to_string(open_tensor_remaining_) + " bytes missing");
+  }
+  tensor_open_ = false;
+}
+
 void ModelWriter::add_zero_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
                                   uint32_t layout, uint32_t layout_param) {
-  if (!begun_ || finished_) throw Error("ModelWriter::add_zero_tensor outside begin/finish");
+  if (!begun_ || finished_ || tensor_open_) throw Error("ModelWriter::add_zero_tensor out of order");
   uint64_t size = tensor_expected_bytes(dtype, layout, layout_param, shape);
   pad_to(kTensorAlignment);
   record(name, dtype, shape, size, layout, layout_param);
@@ -138,7 +167,7 @@ void ModelWriter::skip_zeros(uint64_t n) {
 }
 
 std::shared_ptr<const std::vector<uint8_t>> ModelWriter::finish() {
-  if (!begun_ || finished_) throw Error("ModelWriter::finish outside begin");
+  if (!begun_ || finished_ || tensor_open_) throw Error("ModelWriter::finish out of order");
   std::set<std::string> names;
   std::vector<uint8_t> idx;
   auto u32 = [&](uint32_t v) {

@@ -31,6 +31,12 @@ class ModelWriter {
   // Appends one tensor; `bytes` must have exactly tensor_expected_bytes(...) bytes.
   void add_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
                   std::span<const uint8_t> bytes, uint32_t layout = 0, uint32_t layout_param = 0);
+  // Streams one tensor in pieces: begin_tensor, any number of write_tensor_bytes adding up to
+  // the tensor's size, end_tensor. Keeps memory at one piece for tensors of gigabytes.
+  void begin_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
+                    uint32_t layout = 0, uint32_t layout_param = 0);
+  void write_tensor_bytes(std::span<const uint8_t> bytes);
+  void end_tensor();
   // Appends an all-zero tensor without materialising it; file writers leave a hole (a sparse
   // file), so full-size layouts can be written in no time for load benchmarks and tests.
   void add_zero_tensor(const std::string& name, DType dtype, std::span<const int64_t> shape,
@@ -58,6 +64,8 @@ class ModelWriter {
   uint32_t config_crc_ = 0;
   std::vector<TensorInfo> index_;
   bool begun_ = false, finished_ = false;
+  uint64_t open_tensor_remaining_ = 0;
+  bool tensor_open_ = false;
 };
 
 }  // namespace taihri

@@ -25,9 +25,10 @@ const std::string kFixture = std::string(TAIHRI_SHARED_DIR) + "/fixtures/qwen3vl
 const std::string kTokenizer = std::string(TAIHRI_SHARED_DIR) + "/tokenizer/tokenizer.json";
 
 ConvertOptions options(DType weights = DType::F32) {
+  static const auto tokenizer = std::make_shared<const tok::Tokenizer>(tok::Tokenizer::from_json_file(kTokenizer));
   ConvertOptions o;
   o.weights = weights;
-  o.tokenizer = kTokenizer;
+  o.loaded_tokenizer = tokenizer;
   return o;
 }
 
