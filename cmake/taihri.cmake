@@ -52,7 +52,9 @@ endfunction()
 # xsimd 13 is header-only; Debian's package config drags in xtl for std::complex support we do
 # not use, so wrap the headers directly and check the version.
 function(taihri_find_xsimd)
-  find_path(TAIHRI_XSIMD_INCLUDE xsimd/xsimd.hpp PATHS "${TAIHRI_XSIMD_ROOT}/usr/include" NO_DEFAULT_PATH)
+  # The headers are the same for every architecture, so a cross build takes them from the host.
+  find_path(TAIHRI_XSIMD_INCLUDE xsimd/xsimd.hpp PATHS "${TAIHRI_XSIMD_ROOT}/usr/include" NO_DEFAULT_PATH
+            NO_CMAKE_FIND_ROOT_PATH)
   if(NOT TAIHRI_XSIMD_INCLUDE)
     message(FATAL_ERROR "xsimd 13 not found under ${TAIHRI_XSIMD_ROOT}; run scripts/setup.sh")
   endif()

@@ -1,6 +1,15 @@
 # One GoogleTest program per subfolder (tests/<area>/*_test.cpp -> taihri_<area>_tests), so a
 # kernel's test is found by its name and areas build independently.
 include(GoogleTest)
+# Tests start the CLI with std::system; in a cross build that too has to go through the emulator.
+set(taihri_cli "$<TARGET_FILE:taihri>")
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR "\" \"" emulator)
+  set(taihri_cli "${CMAKE_BINARY_DIR}/bin/taihri-emulated")
+  file(GENERATE OUTPUT "${taihri_cli}"
+       CONTENT "#!/bin/sh\nexec \"${emulator}\" \"$<TARGET_FILE:taihri>\" \"$@\"\n"
+       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+endif()
 file(GLOB test_areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
   if(NOT IS_DIRECTORY ${area_dir} OR NOT EXISTS ${area_dir}/CMakeLists.txt AND NOT EXISTS ${area_dir})
@@ -22,7 +31,7 @@ foreach(area_dir ${test_areas})
   target_compile_definitions(${target} PRIVATE
     TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}"
     TAIHRI_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    TAIHRI_CLI="$<TARGET_FILE:taihri>")
+    TAIHRI_CLI="${taihri_cli}")
   add_dependencies(${target} taihri)
   taihri_warnings(${target})
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60

@@ -1,0 +1,143 @@
+#!/usr/bin/env bash
+# Cross-builds taihri.cpp for plain armv8-a and runs the whole ctest suite under qemu-aarch64 three
+# times, once per emulated core: max (i8mm, dotprod), cortex-a76 (dotprod, no i8mm) and cortex-a53
+# (NEON only). Each run first prints the CPU features and kernel paths `taihri cpu` sees; an
+# illegal instruction (a kernel chosen for a feature the core lacks) fails that run.
+#
+# Installs the cross compiler, qemu-user and mmdebstrap when missing, and keeps the arm64 root with
+# the target's libraries in a cache outside the repository, rebuilt only when its package list
+# changes. Usage: scripts/test-arm.sh [build-dir]   (the default build dir is ./build-arm)
+# Environment: TAIHRI_ARM_CPUS="max cortex-a76 cortex-a53" (the cores to run on),
+# TAIHRI_ARM_TEST_TIMEOUT=300 (seconds per test under qemu).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD="${1:-build-arm}"
+CPUS=(${TAIHRI_ARM_CPUS:-max cortex-a76 cortex-a53})
+TEST_TIMEOUT="${TAIHRI_ARM_TEST_TIMEOUT:-300}"
+
+phase_start=0
+phase() { phase_start=$SECONDS; echo "== test-arm: $1"; }
+phase_done() { echo "== test-arm: $1 took $((SECONDS - phase_start)) s"; }
+
+phase "host packages"
+bash scripts/setup.sh
+HOST_PACKAGES=(g++-aarch64-linux-gnu qemu-user mmdebstrap)
+missing=()
+for p in "${HOST_PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if ((${#missing[@]})); then
+  echo "test-arm: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+phase_done "host packages"
+
+# The target's libraries: the arm64 builds of the -dev packages scripts/setup.sh installs for the
+# host (xsimd is header-only and comes from the host's cache).
+SYSROOT_PACKAGES=(libc6-dev libstdc++-12-dev libeigen3-dev libopencv-core-dev libopencv-imgproc-dev
+                  libopencv-imgcodecs-dev libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev)
+SYSROOT_SOURCES=("deb http://deb.debian.org/debian bookworm main"
+                 "deb http://deb.debian.org/debian bookworm-updates main"
+                 "deb http://deb.debian.org/debian-security bookworm-security main")
+CACHE="${TAIHRI_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/taihri}"
+SYSROOT="${TAIHRI_SYSROOT:-$CACHE/sysroot-arm64}"
+STAMP="$SYSROOT/.taihri-sysroot"
+stamp_key="$(printf '%s\n' "${SYSROOT_PACKAGES[@]}" "${SYSROOT_SOURCES[@]}" | sha256sum | cut -d' ' -f1)"
+
+phase "arm64 root at $SYSROOT"
+if [ "$(cat "$STAMP" 2>/dev/null)" != "$stamp_key" ]; then
+  echo "test-arm: building the arm64 root (its package list changed or it is missing)"
+  rm -rf "$SYSROOT.tmp"
+  mkdir -p "$(dirname "$SYSROOT")"
+  include="$(IFS=,; echo "${SYSROOT_PACKAGES[*]}")"
+  mmdebstrap --quiet --variant=extract --architectures=arm64 --include="$include" \
+    bookworm "$SYSROOT.tmp" "${SYSROOT_SOURCES[@]}"
+  # extract runs no maintainer scripts, so two things they would do are done here. Absolute
+  # symlinks would point into the host's root: make them relative to the root they live in.
+  find "$SYSROOT.tmp" -type l -lname '/*' -print0 | while IFS= read -r -d '' link; do
+    target="$(readlink "$link")"
+    ln -sfn "$(realpath -s -m --relative-to="$(dirname "$link")" "$SYSROOT.tmp$target")" "$link"
+  done
+  # update-alternatives would publish the reference BLAS and LAPACK that OpenCV links against.
+  libs="$SYSROOT.tmp/usr/lib/aarch64-linux-gnu"
+  ln -sfn blas/libblas.so.3 "$libs/libblas.so.3"
+  ln -sfn lapack/liblapack.so.3 "$libs/liblapack.so.3"
+  echo "$stamp_key" > "$SYSROOT.tmp/.taihri-sysroot"
+  rm -rf "$SYSROOT" && mv "$SYSROOT.tmp" "$SYSROOT"
+else
+  echo "test-arm: reusing the arm64 root (stamp $stamp_key)"
+fi
+phase_done "arm64 root"
+
+SHARED="${TAIHRI_SHARED_DIR:-$(pwd)/../shared}"
+if [ ! -d "$SHARED/fixtures" ]; then
+  echo "test-arm: the shared reference folder is missing at $SHARED (set TAIHRI_SHARED_DIR)" >&2
+  exit 1
+fi
+SHARED="$(realpath "$SHARED")"
+
+phase "cross build in $BUILD"
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_TOOLCHAIN_FILE=cmake/toolchain-aarch64.cmake \
+  -DTAIHRI_SYSROOT="$SYSROOT" -DCMAKE_BUILD_TYPE=Release -DTAIHRI_WERROR=ON -DTAIHRI_SHARED_DIR="$SHARED"
+ninja -C "$BUILD" -j2
+phase_done "cross build"
+
+# qemu -L looks a path up in the root first and silently falls back to the host's, so check that
+# the dynamic loader finds every library of every program inside the root.
+phase "library check"
+for prog in "$BUILD"/bin/*; do
+  [ -x "$prog" ] && [ -f "$prog" ] || continue
+  readelf -h "$prog" 2>/dev/null | grep -q "Machine: *AArch64" || continue
+  listing="$(qemu-aarch64 -L "$SYSROOT" "$SYSROOT/lib/ld-linux-aarch64.so.1" --list "$prog")"
+  if grep -q "not found" <<<"$listing"; then
+    echo "test-arm: $prog: libraries missing from the arm64 root:" >&2
+    grep "not found" <<<"$listing" >&2
+    exit 1
+  fi
+  while read -r lib; do
+    if [ ! -e "$SYSROOT$lib" ]; then
+      echo "test-arm: $prog loads $lib from outside the arm64 root" >&2
+      exit 1
+    fi
+  done < <(sed -n 's/.*=> \(\/[^ ]*\) (0x.*/\1/p' <<<"$listing")
+done
+phase_done "library check"
+
+# What `taihri cpu` must report on each emulated core: qemu exposes exactly these features.
+expected_features() {
+  case "$1" in
+    max) echo "neon dotprod i8mm" ;;
+    cortex-a76 | neoverse-n1) echo "neon dotprod" ;;
+    cortex-a53 | cortex-a72) echo "neon" ;;
+    *) echo "" ;;
+  esac
+}
+
+failed=()
+for cpu in "${CPUS[@]}"; do
+  phase "ctest under qemu-aarch64 -cpu $cpu"
+  export QEMU_CPU="$cpu"
+  report="$(qemu-aarch64 -L "$SYSROOT" "$BUILD/bin/taihri" cpu)"
+  echo "$report"
+  want="$(expected_features "$cpu")"
+  if [ -n "$want" ] && ! grep -qx "cpu features: $want" <<<"$report"; then
+    echo "test-arm: -cpu $cpu should report 'cpu features: $want'" >&2
+    failed+=("$cpu (features)")
+  fi
+  if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT"; then
+    failed+=("$cpu")
+  fi
+  unset QEMU_CPU
+  phase_done "ctest under -cpu $cpu"
+done
+
+if ((${#failed[@]})); then
+  echo "test-arm: failed under: ${failed[*]}" >&2
+  exit 1
+fi
+echo "test-arm: all ${#CPUS[@]} qemu-aarch64 runs passed (${CPUS[*]})"

@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# Runs the native x86-64 tests once per fallback kernel path this CPU supports (TAIHRI_ISA forces
+# it), then once on an emulated Haswell (AVX2, no AVX-512) under qemu-x86_64, where the dispatcher
+# must pick avx2 by itself. The best path is not forced: the plain native suite already runs it.
+#
+# For time, the forced runs leave out the test areas that never call a kernel
+# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex); the Haswell run takes the same areas, running
+# each test program directly under qemu.
+# Usage: scripts/test-x86-isas.sh [build-dir]   (the default is ./build; an existing build is reused)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD="${1:-build}"
+EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-^(tokenizer|preprocess|model_file|convert)$}"
+HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-900}"
+
+phase_start=0
+phase() { phase_start=$SECONDS; echo "== test-x86-isas: $1"; }
+phase_done() { echo "== test-x86-isas: $1 took $((SECONDS - phase_start)) s"; }
+
+if [ "$(uname -m)" != "x86_64" ]; then
+  echo "test-x86-isas: not an x86-64 machine, nothing to do"
+  exit 0
+fi
+
+phase "native build in $BUILD"
+bash scripts/setup.sh
+if ! dpkg-query -W -f='${Status}' qemu-user 2>/dev/null | grep -q "install ok installed"; then
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends qemu-user
+fi
+if [ ! -f "$BUILD/CMakeCache.txt" ]; then
+  SHARED="${TAIHRI_SHARED_DIR:-$(pwd)/../shared}"
+  cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTAIHRI_WERROR=ON -DTAIHRI_SHARED_DIR="$SHARED"
+fi
+ninja -C "$BUILD" -j2
+phase_done "native build"
+
+native_report="$("$BUILD/bin/taihri" cpu)"
+echo "$native_report"
+supported="$(sed -n 's/^supported isas: //p' <<<"$native_report")"
+best="$(sed -n 's/^best isa: //p' <<<"$native_report")"
+
+failed=()
+for isa in $supported; do
+  [ "$isa" = "$best" ] && continue
+  phase "ctest with TAIHRI_ISA=$isa"
+  TAIHRI_ISA="$isa" "$BUILD/bin/taihri" cpu | sed -n '/^kernels:/,$p'
+  if ! TAIHRI_ISA="$isa" ctest --test-dir "$BUILD" --output-on-failure -j2 -LE "$EXCLUDE" --no-tests=error; then
+    failed+=("$isa")
+  fi
+  phase_done "TAIHRI_ISA=$isa"
+done
+
+phase "qemu-x86_64 -cpu Haswell"
+# TCG warns about Haswell features it leaves out (TSX, x2apic, ...); none of them is used here.
+export QEMU_CPU=Haswell
+if ! qemu-x86_64 /bin/true 2>/dev/null; then
+  echo "test-x86-isas: qemu-x86_64 cannot run programs on this machine" >&2
+  exit 1
+fi
+haswell_report="$(qemu-x86_64 "$BUILD/bin/taihri" cpu 2>/dev/null)"
+echo "$haswell_report"
+if ! grep -qx "best isa: avx2" <<<"$haswell_report" || ! grep -q "^kernels: isa avx2 " <<<"$haswell_report"; then
+  echo "test-x86-isas: on Haswell the dispatcher should pick avx2" >&2
+  failed+=("Haswell (dispatch)")
+fi
+programs="$(ctest --test-dir "$BUILD" -LE "$EXCLUDE" --show-only=json-v1 |
+  python3 -c 'import json, sys; print("\n".join(sorted({t["command"][0] for t in json.load(sys.stdin)["tests"] if t.get("command")})))')"
+if [ -z "$programs" ]; then
+  echo "test-x86-isas: no test program outside '$EXCLUDE'" >&2
+  failed+=("Haswell (no tests)")
+fi
+for prog in $programs; do
+  echo "-- $(basename "$prog") under -cpu Haswell"
+  if ! timeout "$HASWELL_TEST_TIMEOUT" qemu-x86_64 "$prog" --gtest_brief=1 2> >(grep -v "TCG doesn't support requested feature" >&2); then
+    failed+=("Haswell $(basename "$prog")")
+  fi
+done
+unset QEMU_CPU
+phase_done "Haswell"
+
+if ((${#failed[@]})); then
+  echo "test-x86-isas: failed: ${failed[*]}" >&2
+  exit 1
+fi
+echo "test-x86-isas: the forced runs and the Haswell run passed"
