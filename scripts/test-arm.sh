@@ -8,12 +8,12 @@
 # the target's libraries in a cache outside the repository, rebuilt only when its package list
 # changes. Usage: scripts/test-arm.sh [build-dir]   (the default build dir is ./build-arm)
 # Environment: TAIHRI_ARM_CPUS="max cortex-a76 cortex-a53" (the cores to run on),
-# TAIHRI_ARM_TEST_TIMEOUT=300 (seconds per test under qemu).
+# TAIHRI_ARM_TEST_TIMEOUT=180 (seconds per test under qemu).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD="${1:-build-arm}"
 CPUS=(${TAIHRI_ARM_CPUS:-max cortex-a76 cortex-a53})
-TEST_TIMEOUT="${TAIHRI_ARM_TEST_TIMEOUT:-300}"
+TEST_TIMEOUT="${TAIHRI_ARM_TEST_TIMEOUT:-180}"
 
 phase_start=0
 phase() { phase_start=$SECONDS; echo "== test-arm: $1"; }
@@ -100,7 +100,8 @@ for prog in "$BUILD"/bin/*; do
     exit 1
   fi
   while read -r lib; do
-    if [ ! -e "$SYSROOT$lib" ]; then
+    # The loader itself is listed by the host path it was started from.
+    if [[ "$lib" != "$SYSROOT"/* && ! -e "$SYSROOT$lib" ]]; then
       echo "test-arm: $prog loads $lib from outside the arm64 root" >&2
       exit 1
     fi
@@ -122,7 +123,9 @@ failed=()
 for cpu in "${CPUS[@]}"; do
   phase "ctest under qemu-aarch64 -cpu $cpu"
   export QEMU_CPU="$cpu"
-  report="$(qemu-aarch64 -L "$SYSROOT" "$BUILD/bin/taihri" cpu)"
+  if ! report="$(qemu-aarch64 -L "$SYSROOT" "$BUILD/bin/taihri" cpu)"; then
+    failed+=("$cpu (taihri cpu)")
+  fi
   echo "$report"
   want="$(expected_features "$cpu")"
   if [ -n "$want" ] && ! grep -qx "cpu features: $want" <<<"$report"; then
