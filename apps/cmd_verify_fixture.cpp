@@ -3,9 +3,8 @@
 // --tokenizer the fixture's own tokenizer.json is used, else ../../tokenizer/tokenizer.json.
 #include <cstdio>
 #include <filesystem>
-#include <string>
-
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "apps/command.h"
 #include "apps/flags.h"
@@ -44,7 +43,8 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   // Fixtures carry no tokenizer.json; the shared one sits beside the fixtures folder.
   const std::filesystem::path shared_tokenizer =
       std::filesystem::path(dir) / ".." / ".." / "tokenizer" / "tokenizer.json";
-  if (std::filesystem::exists(shared_tokenizer)) convert.fallback_tokenizer = shared_tokenizer.string();
+  if (std::filesystem::exists(shared_tokenizer))
+    convert.fallback_tokenizer = shared_tokenizer.string();
   const taihri::ModelFile model = taihri::convert_hf_in_memory(dir, convert);
   taihri::VerifyOptions options;
   options.load_image = load_image;

@@ -36,9 +36,8 @@ RopeIndex get_rope_index(std::span<const int64_t> ids, std::span<const PatchGrid
     const int64_t base = next_pos + (ed - st);
     const int64_t gh = g.h / merge, gw = g.w / merge;
     const int64_t count = g.t * gh * gw;
-    if (ed + count > length ||
-        std::any_of(ids.begin() + ed, ids.begin() + ed + count,
-                    [&](int64_t id) { return id != image_token_id; })) {
+    if (ed + count > length || std::any_of(ids.begin() + ed, ids.begin() + ed + count,
+                                           [&](int64_t id) { return id != image_token_id; })) {
       throw Error("image " + std::to_string(image) + " needs " + std::to_string(count) +
                   " consecutive <|image_pad|> tokens in the prompt");
     }
@@ -178,9 +177,9 @@ std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const Visi
   }
   const int64_t image_tokens = image ? image->tokens : 0;
   if (int64_t(image_rows.size()) != image_tokens) {
-    throw Error("Image features and image tokens do not match: " +
-                std::to_string(image_rows.size()) + " <|image_pad|> tokens, " +
-                std::to_string(image_tokens) + " image embeddings");
+    throw Error(
+        "Image features and image tokens do not match: " + std::to_string(image_rows.size()) +
+        " <|image_pad|> tokens, " + std::to_string(image_tokens) + " image embeddings");
   }
   if (image && image_tokens) {
     if (image->width != d) {
@@ -299,8 +298,8 @@ std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
   cache_len_ += n;
   // Final norm, then lm_head over the rows whose logits are wanted.
   const int64_t first = trace ? 0 : n - logit_rows;
-  kernels::rmsnorm(hidden.data() + first * d, final_norm_, normed.data() + first * d, n - first,
-                   d, eps);
+  kernels::rmsnorm(hidden.data() + first * d, final_norm_, normed.data() + first * d, n - first, d,
+                   eps);
   if (trace) trace->final_hidden = normed;
   std::vector<float> logits(size_t(logit_rows * vocab_));  // [logit_rows, vocab]
   kernels::matmul_f32(normed.data() + (n - logit_rows) * d, lm_head_, nullptr, logits.data(),

@@ -37,11 +37,11 @@ void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t h
 
 // Intermediate tensors of one prefill, for verify-fixture and tests.
 struct TextTrace {
-  std::vector<float> inputs_embeds;                      // [L, hidden]
-  std::vector<float> rope_cos, rope_sin;                 // [L, head_dim]
-  std::vector<std::vector<float>> layer_out;             // [layers][L, hidden], before DeepStack
+  std::vector<float> inputs_embeds;                       // [L, hidden]
+  std::vector<float> rope_cos, rope_sin;                  // [L, head_dim]
+  std::vector<std::vector<float>> layer_out;              // [layers][L, hidden], before DeepStack
   std::vector<std::vector<float>> layer_after_deepstack;  // [deepstack][L, hidden]
-  std::vector<float> final_hidden;                       // [L, hidden]
+  std::vector<float> final_hidden;                        // [L, hidden]
 };
 
 class TextSession {
@@ -79,12 +79,12 @@ class TextSession {
     const float* k_bias = nullptr;
     const float* v_bias = nullptr;
     const float* o_bias = nullptr;
-    const float* q_norm = nullptr;      // [head_dim]
-    const float* k_norm = nullptr;      // [head_dim]
-    const float* post_norm = nullptr;   // [hidden]
-    const float* gate_proj = nullptr;   // [intermediate, hidden]
-    const float* up_proj = nullptr;     // [intermediate, hidden]
-    const float* down_proj = nullptr;   // [hidden, intermediate]
+    const float* q_norm = nullptr;     // [head_dim]
+    const float* k_norm = nullptr;     // [head_dim]
+    const float* post_norm = nullptr;  // [hidden]
+    const float* gate_proj = nullptr;  // [intermediate, hidden]
+    const float* up_proj = nullptr;    // [intermediate, hidden]
+    const float* down_proj = nullptr;  // [hidden, intermediate]
   };
 
   // Runs n tokens whose embeddings are in `hidden` ([n, hidden], overwritten) at positions
@@ -100,8 +100,8 @@ class TextSession {
   TextConfig config_;
   SpecialTokens tokens_;
   int64_t vocab_ = 0;
-  int64_t q_dim_ = 0;   // heads * head_dim
-  int64_t kv_dim_ = 0;  // kv_heads * head_dim
+  int64_t q_dim_ = 0;                    // heads * head_dim
+  int64_t kv_dim_ = 0;                   // kv_heads * head_dim
   const float* embed_tokens_ = nullptr;  // [vocab, hidden]
   const float* lm_head_ = nullptr;       // [vocab, hidden]; embed_tokens when tied
   const float* final_norm_ = nullptr;    // [hidden]

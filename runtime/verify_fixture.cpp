@@ -6,11 +6,10 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <optional>
 #include <set>
-
-#include <nlohmann/json.hpp>
 
 #include "runtime/generate.h"
 #include "runtime/npy.h"
@@ -69,8 +68,9 @@ class Checker {
     if (golden.dtype != NpyDtype::Float32) return fail(stem, tol, "golden file is not float32");
     const std::vector<float> ref = golden.to_float32();
     if (ref.size() != ours.size()) {
-      return fail(stem, tol, "golden has " + std::to_string(ref.size()) + " values, runtime " +
-                                 std::to_string(ours.size()));
+      return fail(stem, tol,
+                  "golden has " + std::to_string(ref.size()) + " values, runtime " +
+                      std::to_string(ours.size()));
     }
     double err = 0;
     for (size_t i = 0; i < ref.size(); ++i) {
@@ -87,8 +87,9 @@ class Checker {
     if (golden.dtype == NpyDtype::Float32) return fail(stem, 0, "golden file is not integer");
     const std::vector<int64_t> ref = golden.to_int64();
     if (ref.size() != ours.size()) {
-      return fail(stem, 0, "golden has " + std::to_string(ref.size()) + " values, runtime " +
-                               std::to_string(ours.size()));
+      return fail(stem, 0,
+                  "golden has " + std::to_string(ref.size()) + " values, runtime " +
+                      std::to_string(ours.size()));
     }
     double err = 0;
     int64_t mismatches = 0;
@@ -99,9 +100,8 @@ class Checker {
       }
     }
     add(VerifyRow{stem, err, 0, mismatches == 0,
-                  shape_string(golden.shape) + (mismatches ? ", " + std::to_string(mismatches) +
-                                                                 " differ"
-                                                           : ", exact")});
+                  shape_string(golden.shape) +
+                      (mismatches ? ", " + std::to_string(mismatches) + " differ" : ", exact")});
   }
 
   // Top-k golden ids and values per row against the runtime's full rows [rows, vocab], by id:
@@ -124,8 +124,9 @@ class Checker {
     }
     const int64_t rows = ids_npy.shape[0], k = ids_npy.shape[1];
     if (rows * vocab != int64_t(ours.size())) {
-      return fail(stage, tol, "golden has " + std::to_string(rows) + " rows, runtime " +
-                                  std::to_string(int64_t(ours.size()) / vocab));
+      return fail(stage, tol,
+                  "golden has " + std::to_string(rows) + " rows, runtime " +
+                      std::to_string(int64_t(ours.size()) / vocab));
     }
     double err = 0;
     for (int64_t r = 0; r < rows; ++r) {
@@ -185,7 +186,8 @@ std::vector<float> row_logsumexp(const std::vector<float>& rows, int64_t vocab) 
 std::vector<float> row_margin(const std::vector<float>& rows, int64_t vocab) {
   std::vector<float> out;
   for (size_t r = 0; r * size_t(vocab) < rows.size(); ++r) {
-    std::vector<float> row(rows.begin() + r * size_t(vocab), rows.begin() + (r + 1) * size_t(vocab));
+    std::vector<float> row(rows.begin() + r * size_t(vocab),
+                           rows.begin() + (r + 1) * size_t(vocab));
     std::partial_sort(row.begin(), row.begin() + 2, row.end(), std::greater<float>());
     out.push_back(row[0] - row[1]);
   }
@@ -298,7 +300,8 @@ std::vector<int64_t> chat_prompt_ids(const std::string& text, const tok::Tokeniz
     const std::string content = text.substr(role_end + 1, close - role_end - 1);
     for (size_t at = 0; at <= content.size();) {
       const size_t next = content.find(image, at);
-      const std::string piece = content.substr(at, next == std::string::npos ? std::string::npos : next - at);
+      const std::string piece =
+          content.substr(at, next == std::string::npos ? std::string::npos : next - at);
       if (!piece.empty()) message.items.push_back(tok::ChatItem::Text(piece));
       if (next == std::string::npos) break;
       message.items.push_back(tok::ChatItem::Image(image_tokens));
@@ -334,9 +337,8 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
 
   // Preprocessing: image.png (and the resize case) through the processor.
   auto preprocess_case = [&](const std::string& prefix) {
-    const PixelValues pv =
-        preprocess_image(options.load_image((fs::path(dir) / (prefix + "image.png")).string()),
-                         config.preprocess);
+    const PixelValues pv = preprocess_image(
+        options.load_image((fs::path(dir) / (prefix + "image.png")).string()), config.preprocess);
     check.floats(prefix + "pixel_values", pv.data, kPixelTol);
     check.ints(prefix + "image_grid_thw", {pv.grid_t, pv.grid_h, pv.grid_w});
     return pv;
@@ -362,11 +364,12 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
   }
 
   // Prompt and 3-D positions.
-  const std::vector<int64_t> golden_ids = read_npy((fs::path(dir) / "input_ids.npy").string()).to_int64();
+  const std::vector<int64_t> golden_ids =
+      read_npy((fs::path(dir) / "input_ids.npy").string()).to_int64();
   const tok::Tokenizer tokenizer = load_tokenizer(model, options.tokenizer);
   const std::vector<int64_t> ids = chat_prompt_ids(
-      fixture_prompt_text(manifest, golden_ids, tokenizer, config.tokens.image_token_id),
-      tokenizer, int32_t(image.tokens));
+      fixture_prompt_text(manifest, golden_ids, tokenizer, config.tokens.image_token_id), tokenizer,
+      int32_t(image.tokens));
   check.ints("input_ids", ids);
   const int64_t merge = config.vision.spatial_merge_size;
   const RopeIndex rope = get_rope_index(ids, {&grid, 1}, merge, config.tokens.image_token_id);
@@ -412,7 +415,8 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
     const std::string ids_stem = tag.empty() ? "generated_ids" : "generated_ids_" + tag;
     const std::string step = tag.empty() ? "gen_step" : "gen_" + tag + "_step";
     const double penalty = tag.empty() ? 1.0 : tag_penalty(manifest, tag);
-    const std::vector<int64_t> reference = read_npy((fs::path(dir) / (ids_stem + ".npy")).string()).to_int64();
+    const std::vector<int64_t> reference =
+        read_npy((fs::path(dir) / (ids_stem + ".npy")).string()).to_int64();
     if (reference.empty()) {
       check.fail(ids_stem, 0, "empty reference generation");
       continue;
@@ -454,13 +458,13 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
     const int64_t extra = total - length;
     if (golden.shape.size() != 3 || golden.shape[0] != 3 || extra < 0 ||
         extra > int64_t(plain_tokens.size())) {
-      check.fail("full_position_ids", 0, "golden shape " + shape_string(golden.shape) +
-                                             " does not extend the prompt");
+      check.fail("full_position_ids", 0,
+                 "golden shape " + shape_string(golden.shape) + " does not extend the prompt");
     } else {
       std::vector<int64_t> full = ids;
       full.insert(full.end(), plain_tokens.begin(), plain_tokens.begin() + extra);
-      const RopeIndex full_rope = get_rope_index(full, {&grid, 1}, merge,
-                                                 config.tokens.image_token_id);
+      const RopeIndex full_rope =
+          get_rope_index(full, {&grid, 1}, merge, config.tokens.image_token_id);
       int64_t mismatches = 0;
       double err = 0;
       for (int64_t axis = 0; axis < 3; ++axis) {

@@ -17,7 +17,7 @@ struct VerifyRow {
   double max_error = 0;  // max abs difference; for ids, the max abs id difference
   double tolerance = 0;
   bool pass = false;
-  std::string detail;    // what was compared, or why the row failed
+  std::string detail;  // what was compared, or why the row failed
 };
 
 struct VerifyOptions {

@@ -30,8 +30,8 @@ int64_t merge_order_index(const PatchGrid& g, int64_t merge, int64_t frame, int6
 
 void check_grid(const PatchGrid& g, int64_t merge) {
   if (g.t < 1 || g.h < 1 || g.w < 1 || g.h % merge || g.w % merge) {
-    throw Error("image grid (t=" + std::to_string(g.t) + ", h=" + std::to_string(g.h) + ", w=" +
-                std::to_string(g.w) + ") is not a positive multiple of the merge size " +
+    throw Error("image grid (t=" + std::to_string(g.t) + ", h=" + std::to_string(g.h) +
+                ", w=" + std::to_string(g.w) + ") is not a positive multiple of the merge size " +
                 std::to_string(merge));
   }
 }
@@ -147,15 +147,17 @@ VisionEncoder::VisionEncoder(const Weights& weights)
   const F32Tensor& pe = weights_.get(
       "model.visual.patch_embed.proj.weight",
       {c.hidden_size, c.in_channels, c.temporal_patch_size, c.patch_size, c.patch_size});
-  patch_embed_ = Linear{pe.data, weights_.get("model.visual.patch_embed.proj.bias", {c.hidden_size}).data,
-                        c.hidden_size, patch_dim_};
+  patch_embed_ =
+      Linear{pe.data, weights_.get("model.visual.patch_embed.proj.bias", {c.hidden_size}).data,
+             c.hidden_size, patch_dim_};
   pos_side_ = int64_t(std::lround(std::sqrt(double(c.num_position_embeddings))));
   if (pos_side_ * pos_side_ != c.num_position_embeddings) {
     throw Error("num_position_embeddings " + std::to_string(c.num_position_embeddings) +
                 " is not a square grid");
   }
   pos_table_ =
-      weights_.get("model.visual.pos_embed.weight", {c.num_position_embeddings, c.hidden_size}).data;
+      weights_.get("model.visual.pos_embed.weight", {c.num_position_embeddings, c.hidden_size})
+          .data;
   for (int64_t i = 0; i < c.depth; ++i) {
     const std::string p = "model.visual.blocks." + std::to_string(i);
     Block b;
@@ -215,8 +217,8 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
       for (int64_t h = 0; h < heads; ++h) {
         const float* q = qkv.data() + start * 3 * dim + h * head_dim_;
         kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim,
-                               attn.data() + start * dim + h * head_dim_, dim, len, len,
-                               head_dim_, scale, false, 0);
+                               attn.data() + start * dim + h * head_dim_, dim, len, len, head_dim_,
+                               scale, false, 0);
       }
       start += len;
     }
@@ -271,8 +273,8 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
     expected += g.patches();
   }
   if (expected != rows) {
-    throw Error("pixel_values has " + std::to_string(rows) + " patch rows but the image grids need " +
-                std::to_string(expected));
+    throw Error("pixel_values has " + std::to_string(rows) +
+                " patch rows but the image grids need " + std::to_string(expected));
   }
   // Qwen3VLVisionPatchEmbed: the Conv3d with kernel = stride is a matmul over each patch row.
   std::vector<float> hidden(size_t(rows * dim));  // [rows, dim]
@@ -280,8 +282,8 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
   if (trace) trace->patch_embed = hidden;
 
   // Qwen3VLVisionModel.forward: hidden + fast_pos_embed_interpolate, then rot_pos_emb.
-  std::vector<float> pos_embeds;   // [rows, dim]
-  std::vector<float> angles;       // [rows, head_dim / 2]
+  std::vector<float> pos_embeds;  // [rows, dim]
+  std::vector<float> angles;      // [rows, head_dim / 2]
   for (const PatchGrid& g : grids) {
     const std::vector<float> p = interpolate_pos_embed(pos_table_, pos_side_, dim, g, merge);
     pos_embeds.insert(pos_embeds.end(), p.begin(), p.end());

@@ -21,10 +21,10 @@ struct PatchGrid {
 };
 
 struct VisionFeatures {
-  int64_t tokens = 0;  // merged tokens of all images, one per <|image_pad|>
-  int64_t width = 0;   // out_hidden_size
-  std::vector<float> image_embeds;             // [tokens, width]
-  std::vector<std::vector<float>> deepstack;   // [deepstack indexes][tokens, width]
+  int64_t tokens = 0;                         // merged tokens of all images, one per <|image_pad|>
+  int64_t width = 0;                          // out_hidden_size
+  std::vector<float> image_embeds;            // [tokens, width]
+  std::vector<std::vector<float>> deepstack;  // [deepstack indexes][tokens, width]
 };
 
 // Intermediate tensors of one encode() call, for verify-fixture and tests (patch order).

@@ -25,7 +25,8 @@ std::string shape_string(const std::vector<int64_t>& shape) {
 Weights::Weights(const ModelFile& file) : config_(file.config()) {
   for (const TensorInfo& info : file.tensors()) {
     if (info.layout != 0) {
-      throw Error("tensor " + info.name + " uses a packed layout; the f32 reference path reads only "
+      throw Error("tensor " + info.name +
+                  " uses a packed layout; the f32 reference path reads only "
                   "plain f32/bf16/f16 tensors");
     }
     F32Tensor tensor;

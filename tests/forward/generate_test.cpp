@@ -1,10 +1,11 @@
 // Greedy generation: TAIHRI's repetition-penalty semantics, argmax ties, stop ids and budget.
+#include "runtime/generate.h"
+
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "random_model.h"
-#include "runtime/generate.h"
 #include "runtime/weights.h"
 #include "taihri/error.h"
 

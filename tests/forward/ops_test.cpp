@@ -1,4 +1,6 @@
 // The scalar f32 building blocks against straightforward double-precision references.
+#include "kernels/ops.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +8,6 @@
 #include <string>
 #include <vector>
 
-#include "kernels/ops.h"
 #include "kernels/ops_generic.h"
 
 namespace taihri::kernels {
@@ -167,7 +168,8 @@ TEST(Ops, SoftmaxAndRotateHalf) {
   softmax(s.data(), 3);
   EXPECT_NEAR(s[0], 1 / (1 + std::exp(-1.0)), 1e-6);
   EXPECT_NEAR(s[0] + s[1] + s[2], 1.0, 1e-6);
-  std::vector<float> x = {1, 2, 3, 4}, cos = {0.5f, 0.25f, 0.5f, 0.25f}, sin = {0.1f, 0.2f, 0.1f, 0.2f};
+  std::vector<float> x = {1, 2, 3, 4}, cos = {0.5f, 0.25f, 0.5f, 0.25f},
+                     sin = {0.1f, 0.2f, 0.1f, 0.2f};
   rope_rotate_half(x.data(), cos.data(), sin.data(), 4);
   EXPECT_FLOAT_EQ(x[0], 1 * 0.5f - 3 * 0.1f);
   EXPECT_FLOAT_EQ(x[1], 2 * 0.25f - 4 * 0.2f);

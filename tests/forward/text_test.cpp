@@ -1,5 +1,7 @@
 // Text decoder stages: get_rope_index, the interleaved-MRoPE tables, and the decoder with image
 // features, DeepStack and the KV cache against a naive double-precision re-implementation.
+#include "runtime/text.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +11,6 @@
 
 #include "random_model.h"
 #include "runtime/npy.h"
-#include "runtime/text.h"
 #include "runtime/weights.h"
 #include "taihri/error.h"
 
@@ -165,7 +166,8 @@ Matrix naive_decoder(const Weights& w, const std::vector<int64_t>& ids, const Ro
         double max_s = -INFINITY, sum = 0;
         for (int64_t j = 0; j <= i; ++j) {
           double dot = 0;
-          for (int64_t m = 0; m < hd; ++m) dot += q[(i * heads + head) * hd + m] * k[(j * kv + g) * hd + m];
+          for (int64_t m = 0; m < hd; ++m)
+            dot += q[(i * heads + head) * hd + m] * k[(j * kv + g) * hd + m];
           s[j] = dot / std::sqrt(double(hd));
           max_s = std::max(max_s, s[j]);
         }

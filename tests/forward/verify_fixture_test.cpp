@@ -1,5 +1,7 @@
 // `taihri verify-fixture` on the shared golden fixture, and the verifier's refusals: a golden
 // file it cannot check and a golden tensor that disagrees must both fail.
+#include "runtime/verify_fixture.h"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -8,12 +10,10 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "runtime/image.h"
-#include "runtime/verify_fixture.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
 
@@ -43,10 +43,10 @@ TEST(VerifyFixture, SharedFixturePassesEveryStage) {
   const std::string out = run_cli("verify-fixture " + kFixture, &code);
   EXPECT_EQ(code, 0) << out;
   EXPECT_EQ(out.find("FAIL"), std::string::npos) << out;
-  for (const char* stage : {"pixel_values", "vision_block3", "vision_deepstack1", "input_ids",
-                            "position_ids", "text_layer1_after_deepstack", "logits_last4",
-                            "prompt_top20", "generated_ids_rep105", "gen_rep130_step_top20",
-                            "full_position_ids"}) {
+  for (const char* stage :
+       {"pixel_values", "vision_block3", "vision_deepstack1", "input_ids", "position_ids",
+        "text_layer1_after_deepstack", "logits_last4", "prompt_top20", "generated_ids_rep105",
+        "gen_rep130_step_top20", "full_position_ids"}) {
     EXPECT_NE(out.find(std::string(stage) + " "), std::string::npos) << stage << "\n" << out;
   }
 }
@@ -57,13 +57,16 @@ TEST(VerifyFixture, CliRejectsAMissingFolder) {
   EXPECT_EQ(code, 1) << out;
 }
 
-RgbImage load_image(const std::string& path) { return from_cv_mat(cv::imread(path, cv::IMREAD_UNCHANGED)); }
+RgbImage load_image(const std::string& path) {
+  return from_cv_mat(cv::imread(path, cv::IMREAD_UNCHANGED));
+}
 
 // A copy of the fixture made of links, where single files can be replaced or added.
 class FixtureCopy {
  public:
   explicit FixtureCopy(const std::string& name)
-      : dir_(fs::temp_directory_path() / ("taihri_verify_" + name + "_" + std::to_string(::getpid()))) {
+      : dir_(fs::temp_directory_path() /
+             ("taihri_verify_" + name + "_" + std::to_string(::getpid()))) {
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     for (const auto& entry : fs::directory_iterator(kFixture)) {

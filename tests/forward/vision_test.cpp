@@ -1,5 +1,7 @@
 // Vision encoder stages: position-embedding interpolation, rotary angles, and one block plus a
 // DeepStack merger against a naive double-precision re-implementation.
+#include "runtime/vision.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <vector>
 
 #include "random_model.h"
-#include "runtime/vision.h"
 #include "runtime/weights.h"
 #include "taihri/error.h"
 
@@ -18,7 +19,9 @@ namespace {
 std::vector<double> naive_bilinear(const std::vector<float>& table, int64_t side, int64_t dim,
                                    int64_t h, int64_t w) {
   std::vector<double> out(size_t(h * w * dim));
-  auto coord = [&](int64_t i, int64_t n) { return n == 1 ? 0.0 : double(i) * (side - 1) / (n - 1); };
+  auto coord = [&](int64_t i, int64_t n) {
+    return n == 1 ? 0.0 : double(i) * (side - 1) / (n - 1);
+  };
   for (int64_t r = 0; r < h; ++r) {
     const double y = coord(r, h);
     const int64_t y0 = int64_t(std::floor(y)), y1 = std::min(y0 + 1, side - 1);
@@ -161,7 +164,8 @@ TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
                     &weights.get("model.visual.patch_embed.proj.bias"));
   for (size_t i = 0; i < h.size(); ++i) h[i] += trace.pos_embeds[i];
   Matrix n1 = layer_norm(h, dim, weights.get(b + "norm1.weight"), weights.get(b + "norm1.bias"));
-  Matrix qkv = linear(n1, rows, weights.get(b + "attn.qkv.weight"), &weights.get(b + "attn.qkv.bias"));
+  Matrix qkv =
+      linear(n1, rows, weights.get(b + "attn.qkv.weight"), &weights.get(b + "attn.qkv.bias"));
   // Rotate q and k with the angles [row freqs | col freqs] duplicated over both halves.
   for (int64_t r = 0; r < rows; ++r) {
     for (int64_t part = 0; part < 2; ++part) {
@@ -198,7 +202,8 @@ TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
       }
     }
   }
-  Matrix proj = linear(attn, rows, weights.get(b + "attn.proj.weight"), &weights.get(b + "attn.proj.bias"));
+  Matrix proj =
+      linear(attn, rows, weights.get(b + "attn.proj.weight"), &weights.get(b + "attn.proj.bias"));
   for (size_t i = 0; i < h.size(); ++i) h[i] += proj[i];
   Matrix n2 = layer_norm(h, dim, weights.get(b + "norm2.weight"), weights.get(b + "norm2.bias"));
   Matrix inner = linear(n2, rows, weights.get(b + "mlp.linear_fc1.weight"),
@@ -215,10 +220,13 @@ TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
   // DeepStack merger 0 taps block 0: 2x2 concat, LayerNorm over 4 * dim, fc1, erf GELU, fc2.
   const std::string m = "model.visual.deepstack_merger_list.0.";
   const int64_t tokens = rows / 4;
-  Matrix merged = layer_norm(h, 4 * dim, weights.get(m + "norm.weight"), weights.get(m + "norm.bias"));
-  Matrix f1 = linear(merged, tokens, weights.get(m + "linear_fc1.weight"), &weights.get(m + "linear_fc1.bias"));
+  Matrix merged =
+      layer_norm(h, 4 * dim, weights.get(m + "norm.weight"), weights.get(m + "norm.bias"));
+  Matrix f1 = linear(merged, tokens, weights.get(m + "linear_fc1.weight"),
+                     &weights.get(m + "linear_fc1.bias"));
   for (double& v : f1) v = 0.5 * v * (1 + std::erf(v / std::sqrt(2.0)));
-  Matrix f2 = linear(f1, tokens, weights.get(m + "linear_fc2.weight"), &weights.get(m + "linear_fc2.bias"));
+  Matrix f2 =
+      linear(f1, tokens, weights.get(m + "linear_fc2.weight"), &weights.get(m + "linear_fc2.bias"));
   ASSERT_EQ(features.tokens, tokens);
   ASSERT_EQ(features.deepstack.size(), size_t(2));
   for (size_t i = 0; i < f2.size(); ++i) ASSERT_NEAR(features.deepstack[0][i], f2[i], 1e-5) << i;
@@ -237,8 +245,8 @@ TEST(VisionEncoder, ImagesAttendOnlyWithinThemselves) {
   const std::vector<PatchGrid> both = {a, b};
   const VisionFeatures joint = encoder.encode(pixels.data(), a.patches() + b.patches(), both);
   const VisionFeatures first = encoder.encode(pixels.data(), a.patches(), {&a, 1});
-  const VisionFeatures second = encoder.encode(
-      pixels.data() + a.patches() * encoder.patch_dim(), b.patches(), {&b, 1});
+  const VisionFeatures second =
+      encoder.encode(pixels.data() + a.patches() * encoder.patch_dim(), b.patches(), {&b, 1});
   ASSERT_EQ(joint.tokens, first.tokens + second.tokens);
   const size_t split = first.image_embeds.size();
   for (size_t i = 0; i < split; ++i) EXPECT_EQ(joint.image_embeds[i], first.image_embeds[i]);

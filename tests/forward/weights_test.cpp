@@ -1,11 +1,12 @@
 // Weights: f32 tensors are read in place, bf16 ones upcast exactly once; lookups check shapes.
+#include "runtime/weights.h"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
 
 #include "kernels/ops.h"
 #include "random_model.h"
-#include "runtime/weights.h"
 #include "taihri/error.h"
 
 namespace taihri {
