@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include "kernels/formats.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -24,14 +25,13 @@ const char* dtype_name(DType dtype) {
     case DType::I64: return "i64";
     case DType::Q8_0: return "q8_0";
     case DType::Q4_0: return "q4_0";
-    case DType::Q4_1: return "q4_1";
   }
   return "unknown";
 }
 
 bool dtype_from_name(std::string_view name, DType* out) {
   for (DType d : {DType::F32, DType::F16, DType::BF16, DType::I8, DType::I32, DType::I64, DType::Q8_0,
-                  DType::Q4_0, DType::Q4_1}) {
+                  DType::Q4_0}) {
     if (name == dtype_name(d)) {
       *out = d;
       return true;
@@ -53,7 +53,7 @@ size_t dtype_element_size(DType dtype) {
 }
 
 static bool known_dtype(uint32_t v) {
-  return v <= uint32_t(DType::I64) || (v >= uint32_t(DType::Q8_0) && v <= uint32_t(DType::Q4_1));
+  return v <= uint32_t(DType::I64) || v == uint32_t(DType::Q8_0) || v == uint32_t(DType::Q4_0);
 }
 
 int64_t TensorInfo::numel() const {
@@ -62,7 +62,7 @@ int64_t TensorInfo::numel() const {
   return n;
 }
 
-uint64_t tensor_expected_bytes(DType dtype, uint32_t layout, [[maybe_unused]] uint32_t layout_param,
+uint64_t tensor_expected_bytes(DType dtype, uint32_t layout, uint32_t layout_param,
                                std::span<const int64_t> shape) {
   unsigned __int128 numel = 1;
   for (int64_t d : shape) {
@@ -71,11 +71,24 @@ uint64_t tensor_expected_bytes(DType dtype, uint32_t layout, [[maybe_unused]] ui
     if (numel > (unsigned __int128)(1) << 48) throw Error("tensor is impossibly large");
   }
   size_t elem = dtype_element_size(dtype);
-  if (elem) {
-    if (layout != 0) throw Error(std::string("a plain ") + dtype_name(dtype) + " tensor has a packed layout");
+  if (elem && layout == kernels::kLayoutRowMajor) {
+    if (layout_param != 0) throw Error("a row-major tensor takes no layout parameter");
     return uint64_t(numel) * elem;
   }
-  throw Error(std::string("quantized dtype ") + dtype_name(dtype) + " is not readable by this build");
+  // Block formats and packed layouts are matrices [N, K]; higher dimensions fold into K, as the
+  // Conv3d patch kernel [out, C, T, P, P] is read as [out, C*T*P*P].
+  kernels::WeightFormat format;
+  switch (dtype) {
+    case DType::F32: format = kernels::WeightFormat::F32; break;
+    case DType::BF16: format = kernels::WeightFormat::BF16; break;
+    case DType::Q8_0: format = kernels::WeightFormat::Q8_0; break;
+    case DType::Q4_0: format = kernels::WeightFormat::Q4_0; break;
+    default: throw Error(std::string("dtype ") + dtype_name(dtype) + " cannot be stored in a packed layout");
+  }
+  if (shape.size() < 2) throw Error(std::string(dtype_name(dtype)) + " packed or block tensor must be a matrix");
+  int64_t rows = shape[0];
+  int64_t cols = rows ? int64_t(numel / uint64_t(rows)) : 0;
+  return kernels::packed_bytes(format, layout, layout_param, rows, cols);
 }
 
 uint32_t crc32(std::span<const uint8_t> bytes, uint32_t seed) {

@@ -31,7 +31,6 @@ enum class DType : uint32_t {
   I64 = 5,
   Q8_0 = 16,  // int8, one scale per block of 32 along the row
   Q4_0 = 17,  // int4 symmetric, one scale per block of 32
-  Q4_1 = 18,  // int4 with scale and minimum per block of 32
 };
 
 const char* dtype_name(DType dtype);
@@ -42,8 +41,8 @@ size_t dtype_element_size(DType dtype);
 struct TensorInfo {
   std::string name;
   DType dtype = DType::F32;
-  // 0: plain row-major. Other values name a packed layout of kernels/formats.h; layout_param
-  // carries its parameters (e.g. rows interleaved per block).
+  // A layout of kernels/formats.h: 0 plain row-major, 1 rows16 (16 output rows interleaved
+  // per group, layout_param 16), the layout the matmul kernels read.
   uint32_t layout = 0;
   uint32_t layout_param = 0;
   std::vector<int64_t> shape;  // PyTorch order: [out, in] for matrices

@@ -238,3 +238,34 @@ TEST(ModelConfig, MissingFieldIsReported) {
 
 }  // namespace
 }  // namespace taihri
+
+namespace taihri {
+namespace {
+
+TEST(ModelFile, PackedQuantizedTensorsAreSizedByTheirLayout) {
+  std::vector<int64_t> shape{40, 70};  // ragged rows (not a multiple of 16) and K (not of 32)
+  uint64_t q4 = tensor_expected_bytes(DType::Q4_0, 1, 16, shape);
+  uint64_t q8_plain = tensor_expected_bytes(DType::Q8_0, 0, 0, shape);
+  EXPECT_EQ(q8_plain, 40u * 3u * 34u);
+  EXPECT_GT(q4, 0u);
+  EXPECT_THROW(tensor_expected_bytes(DType::Q4_0, 1, 8, shape), Error);
+  EXPECT_THROW(tensor_expected_bytes(DType::Q4_0, 7, 0, shape), Error);
+  EXPECT_THROW(tensor_expected_bytes(DType::I32, 1, 16, shape), Error);
+  std::vector<int64_t> vec{64};
+  EXPECT_THROW(tensor_expected_bytes(DType::Q8_0, 0, 0, vec), Error);
+
+  ModelWriter w = ModelWriter::to_memory();
+  w.begin(small_config(), {});
+  std::vector<uint8_t> data(q4, 0x11);
+  w.add_tensor("packed", DType::Q4_0, shape, data, 1, 16);
+  std::vector<uint8_t> short_data(q4 - 1);
+  EXPECT_THROW(w.add_tensor("short", DType::Q4_0, shape, short_data, 1, 16), Error);
+  ModelFile f = ModelFile::from_bytes(w.finish());
+  const TensorInfo& t = f.tensor("packed");
+  EXPECT_EQ(t.layout, 1u);
+  EXPECT_EQ(t.layout_param, 16u);
+  EXPECT_EQ(t.size, q4);
+}
+
+}  // namespace
+}  // namespace taihri
