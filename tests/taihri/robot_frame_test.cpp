@@ -1,0 +1,89 @@
+// Extrinsics validation, task affordances and the result JSON's robot-frame keys.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "taihri/error.h"
+#include "taihri/geometry.h"
+#include "taihri/result_json.h"
+#include "taihri/robot_frame.h"
+
+namespace taihri {
+namespace {
+
+// Camera looking along the base's x axis from 1.2 m up: camera z -> base x, x -> -y, y -> -z.
+const char kExtrinsics[] =
+    R"({"camera_to_base": [[0, 0, 1, 0.1], [-1, 0, 0, 0.0], [0, -1, 0, 1.2], [0, 0, 0, 1]]})";
+
+TEST(RobotFrame, ParsesAndAppliesExtrinsics) {
+  const RigidTransform t = parse_extrinsics(kExtrinsics, "cam.json");
+  EXPECT_EQ(t.apply({0.5, 0.2, 2.0}), (std::array<double, 3>{2.1, -0.5, 1.0}));
+  const RigidTransform bare = parse_extrinsics(
+      "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]", "bare.json");
+  EXPECT_EQ(bare.apply({1, 2, 3}), (std::array<double, 3>{1, 2, 3}));
+}
+
+TEST(RobotFrame, RefusesTransformsThatAreNotRigid) {
+  const char* bad[] = {
+      "[[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]",        // scaled
+      "[[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]",       // reflection
+      "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]]",        // bad last row
+      "[[1, 0, 0, 1500], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]",     // millimetres
+      "[[1, 0, 0], [0, 1, 0], [0, 0, 1]]",                               // 3x3
+      "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, \"0\"], [0, 0, 0, 1]]",    // a string
+      "{\"cam_to_base\": []}",                                           // wrong key
+      "[[1, 0, 0, 0], [0, 1, 0, 0]",                                     // malformed JSON
+  };
+  for (const char* text : bad) EXPECT_THROW(parse_extrinsics(text, "x.json"), Error) << text;
+  EXPECT_THROW(load_extrinsics("/nonexistent/cam.json"), Error);
+  // Within tolerance: a rotation rounded to 6 decimals.
+  EXPECT_NO_THROW(parse_extrinsics(
+      "[[0.707107, -0.707107, 0, 0], [0.707107, 0.707107, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]",
+      "ok.json"));
+}
+
+TEST(RobotFrame, TaskAffordances) {
+  EXPECT_EQ(find_task("hand_shake").joints, (std::vector<int>{21}));
+  EXPECT_EQ(find_task("shoulder_massage").joints, (std::vector<int>{16, 17}));
+  EXPECT_EQ(find_task("hug").joints, (std::vector<int>{16, 17, 9}));
+  EXPECT_EQ(find_task("lift_from_wheelchair").joints, (std::vector<int>{16, 17, 6}));
+  EXPECT_THROW(find_task("dance"), Error);
+}
+
+TEST(ResultJson, WritesTheDocumentedKeys) {
+  const InputGeometry g = plan_input_geometry(1280, 720, {600, 600, 640, 360}, {1000.0, 1400});
+  const KeypointResult r = decode_text(
+      "<|kpt2d_start|> <|right_wrist|> <500>, <250> <|left_shoulder|> <1> <|kpt2d_end|> "
+      "<|kpt3d_start|> <|right_wrist|> <500>, <500>, <500> <|left_shoulder|> <0>, <0>, <0> "
+      "<|kpt3d_end|>",
+      g, InteractionVolume{}, {});
+  ResultJsonOptions options;
+  options.image = "frame.png";
+  options.extrinsics = parse_extrinsics(kExtrinsics, "cam.json");
+  options.task = &find_task("shoulder_massage");
+  options.timings_ms = {{"total", 12.5}};
+  const nlohmann::json j = nlohmann::json::parse(result_to_json(r, g, options));
+  EXPECT_EQ(j["image"], "frame.png");
+  EXPECT_TRUE(j["bbox"].is_null());
+  EXPECT_DOUBLE_EQ(j["keypoints_2d"]["right_wrist"][0].get<double>(),
+                   (500.0 / 999 * 1400 + 366) * 0.6);
+  EXPECT_TRUE(j["keypoints_2d"]["left_shoulder"].is_null());
+  EXPECT_DOUBLE_EQ(j["keypoints_3d"]["left_shoulder"][2].get<double>(), 0.0);
+  const double mid = 500.0 / 999 * 5 - 2.5, z = 500.0 / 999 * 4;
+  EXPECT_DOUBLE_EQ(j["keypoints_robot"]["right_wrist"][0].get<double>(), z + 0.1);
+  EXPECT_DOUBLE_EQ(j["keypoints_robot"]["right_wrist"][1].get<double>(), -mid);
+  EXPECT_EQ(j["task"]["frame"], "robot");
+  EXPECT_EQ(j["task"]["missing"], nlohmann::json::array({"right_shoulder"}));
+  EXPECT_DOUBLE_EQ(j["task"]["targets"]["left_shoulder"][2].get<double>(), 1.2 + 2.5);
+  EXPECT_EQ(j["input"]["width"], 1280);
+  EXPECT_EQ(j["input"]["crop"], nlohmann::json::array({366, 0, 1400, 1200}));
+  EXPECT_FALSE(j["input"].contains("scale_y"));
+  EXPECT_DOUBLE_EQ(j["timings_ms"]["total"].get<double>(), 12.5);
+  EXPECT_EQ(j["problems"].size(), 1u);
+
+  options.indent = -1;
+  EXPECT_EQ(result_to_json(r, g, options).find('\n'), std::string::npos);
+}
+
+}  // namespace
+}  // namespace taihri
