@@ -1,0 +1,170 @@
+// `taihri parse`, `taihri eval` and `taihri align` end to end, and their one-line errors with
+// exit code 1 on bad input.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out;
+  std::string err;
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+CliRun run_cli(const std::string& arguments) {
+  const std::string out = ::testing::TempDir() + "taihri_cli_out.txt";
+  const std::string err = ::testing::TempDir() + "taihri_cli_err.txt";
+  const std::string command =
+      std::string(TAIHRI_CLI) + " " + arguments + " >" + out + " 2>" + err;
+  const int status = std::system(command.c_str());
+  return CliRun{WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+std::string write_file(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+const std::string kAnswer =
+    "'<|box_start|><100><200><800><900><|box_end|> <|kpt2d_start|> <|right_wrist|> <500>, <250> "
+    "<|kpt2d_end|> <|kpt3d_start|> <|right_wrist|> <500>, <500>, <500> <|kpt3d_end|><|im_end|>'";
+
+TEST(ParseCli, WritesTheResultJson) {
+  const std::string extrinsics = write_file(
+      "cli_cam.json", "{\"camera_to_base\": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}");
+  const CliRun r = run_cli("parse --text " + kAnswer +
+                        " --image-size 1280x720 --fx 600 --cx 640 --cy 360 --crop 1400"
+                        " --extrinsics " + extrinsics + " --task hand_shake --image f.png");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["image"], "f.png");
+  EXPECT_DOUBLE_EQ(j["keypoints_2d"]["right_wrist"][0].get<double>(),
+                   (500.0 / 999 * 1400 + 366) * 0.6);
+  EXPECT_DOUBLE_EQ(j["keypoints_3d"]["right_wrist"][2].get<double>(), 500.0 / 999 * 4);
+  EXPECT_DOUBLE_EQ(j["keypoints_robot"]["right_wrist"][0].get<double>(),
+                   500.0 / 999 * 5 - 2.5 + 0.5);
+  EXPECT_EQ(j["task"]["targets"].size(), 1u);
+  EXPECT_EQ(j["bbox"].size(), 4u);
+  EXPECT_TRUE(j["problems"].empty());
+
+  // --compact writes one line; --fy differing adds scale_y; --json writes a file.
+  const std::string out = ::testing::TempDir() + "cli_result.json";
+  const CliRun compact = run_cli("parse --text " + kAnswer +
+                              " --image-size 640x480 --fx 500 --fy 1000 --cx 320 --cy 240"
+                              " --compact --json " + out);
+  ASSERT_EQ(compact.code, 0) << compact.err;
+  const std::string written = slurp(out);
+  EXPECT_EQ(written.find('\n'), written.size() - 1);
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(written)["input"]["scale_y"].get<double>(), 1.0);
+}
+
+TEST(ParseCli, FailsWithOneLineOnBadInput) {
+  const std::string base = "parse --text " + kAnswer + " ";
+  const std::string good = "--image-size 640x480 --fx 500 --cx 320 --cy 240";
+  const std::string malformed = write_file("cli_bad.json", "{\"camera_to_base\": [[1,0,0]");
+  const std::string scaled =
+      write_file("cli_scaled.json", "[[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]");
+  const std::vector<std::string> bad = {
+      base + "--image-size 640x480 --fx 0 --cx 320 --cy 240",
+      base + "--image-size 640x480 --fx -5 --cx 320 --cy 240",
+      base + "--image-size 640x480 --fx nan --cx 320 --cy 240",
+      base + "--image-size 640x480 --fx 500 --fy inf --cx 320 --cy 240",
+      base + "--image-size 640x480 --fx 500 --cx nan --cy 240",
+      base + "--image-size 640 --fx 500 --cx 320 --cy 240",
+      base + "--image-size 0x480 --fx 500 --cx 320 --cy 240",
+      base + "--image-size axb --fx 500 --cx 320 --cy 240",
+      base + "--image-size 640x480 --cx 320 --cy 240",
+      base + good + " --keypoints right_wrist,nose",
+      base + good + " --task dance",
+      base + good + " --crop 0",
+      base + good + " --extrinsics /nonexistent/cam.json",
+      base + good + " --extrinsics " + malformed,
+      base + good + " --extrinsics " + scaled,
+      base + good + " --text-file /nonexistent/answer.txt",
+      "parse " + good,
+      base + good + " --bogus 1",
+  };
+  for (const std::string& args : bad) {
+    const CliRun r = run_cli(args);
+    EXPECT_EQ(r.code, 1) << args;
+    EXPECT_EQ(r.err.find("error:"), r.err.find("taihri parse: ") + 14) << r.err;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << args << "\n" << r.err;
+  }
+}
+
+TEST(EvalCli, ReportsMetricsAndRefusesBadFiles) {
+  const std::string gt = write_file(
+      "cli_gt.jsonl", "{\"image\": \"f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2], "
+                      "\"left_wrist\": [0.1, 0, 2]}}\n");
+  const std::string pred = write_file(
+      "cli_pred.jsonl", "{\"image\": \"f.png\", \"keypoints_3d\": {\"right_wrist\": [0.03, 0.04, 2],"
+                        " \"left_wrist\": null}}\n");
+  const CliRun r = run_cli("eval --pred " + pred + " --gt " + gt + " --pck-mm 40");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j["overall"]["mpjpe_mm"].get<double>(), 50.0, 1e-9);
+  EXPECT_EQ(j["overall"]["missing"], 1);
+  EXPECT_DOUBLE_EQ(j["overall"]["pck"].get<double>(), 0.0);
+  EXPECT_NEAR(j["body_parts"]["R-Upper"]["mpjpe_mm"].get<double>(), 50.0, 1e-9);
+  EXPECT_TRUE(j["body_parts"]["Lower"]["mpjpe_mm"].is_null());
+  EXPECT_EQ(run_cli("eval --pred " + pred + " --gt " + gt + " --joints right_wrist,pelvis").code, 0);
+
+  const std::string broken = write_file("cli_broken.jsonl", "{\"image\": \"f.png\",\n");
+  EXPECT_EQ(run_cli("eval --pred " + broken + " --gt " + gt).code, 1);
+  EXPECT_EQ(run_cli("eval --pred " + pred + " --gt /nonexistent/gt.jsonl").code, 1);
+  EXPECT_EQ(run_cli("eval --pred " + pred + " --gt " + gt + " --reward-lambda 2").code, 1);
+  EXPECT_EQ(run_cli("eval --pred " + pred + " --gt " + gt + " --joints nose").code, 1);
+  EXPECT_EQ(run_cli("eval --pred " + pred).code, 1);
+}
+
+TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
+  const std::string mesh = write_file("cli_body.obj", "v 0 0 0\nv 0.3 0 0\nv 0 0.3 0\nf 1 2 3\n");
+  const std::string joints = write_file(
+      "cli_joints.json", "{\"right_shoulder\": [0, 0, 0], \"right_elbow\": [0.3, 0, 0], "
+                         "\"right_wrist\": [0, 0.3, 0]}");
+  const std::string anchors = write_file(
+      "cli_anchors.json", "{\"keypoints_3d\": {\"right_shoulder\": [1, 1, 2], "
+                          "\"right_elbow\": [1.3, 1, 2], \"right_wrist\": [1, 1.3, 2], "
+                          "\"head\": null}}");
+  const std::string out = ::testing::TempDir() + "cli_aligned.obj";
+  const CliRun r = run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                        anchors + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["method"], "least_squares");
+  EXPECT_LT(j["residual_mm"]["right_wrist"].get<double>(), 1e-6);
+  EXPECT_NE(slurp(out).find("v 1.3 1 2\n"), std::string::npos);
+
+  const CliRun one = run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                          anchors + " --joints right_wrist --out " + out);
+  ASSERT_EQ(one.code, 0) << one.err;
+  EXPECT_EQ(nlohmann::json::parse(one.out)["method"], "translation");
+
+  EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                    anchors + " --joints head --out " + out).code, 1);
+  EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                    anchors + " --joints right_wrist --scale --out " + out).code, 1);
+  EXPECT_EQ(run_cli("align --mesh /nonexistent.obj --mesh-joints " + joints + " --anchors " +
+                    anchors + " --out " + out).code, 1);
+  EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                    anchors + " --out /nonexistent/dir/out.obj").code, 1);
+  EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
+                    joints).code, 1);
+}
+
+}  // namespace
