@@ -1,0 +1,154 @@
+// The C API over taihri::Session: every exception becomes a status code and a message.
+#include "taihri/taihri_c.h"
+
+#include <memory>
+#include <new>
+#include <string>
+
+#include "taihri/error.h"
+#include "taihri/result_json.h"
+#include "taihri/session.h"
+
+struct taihri_session {
+  std::unique_ptr<taihri::Session> session;
+};
+
+struct taihri_result {
+  taihri::Result result;
+  std::string json;
+};
+
+namespace {
+
+thread_local std::string last_error;
+
+template <class Fn>
+taihri_status guarded(taihri_status on_error, Fn&& fn) {
+  try {
+    fn();
+    return TAIHRI_OK;
+  } catch (const taihri::Error& e) {
+    last_error = e.what();
+    return on_error;
+  } catch (const std::bad_alloc&) {
+    last_error = "out of memory";
+    return TAIHRI_ERROR_OUT_OF_MEMORY;
+  } catch (const std::exception& e) {
+    last_error = std::string("internal error: ") + e.what();
+    return TAIHRI_ERROR_INTERNAL;
+  }
+}
+
+taihri_status invalid(const char* message) {
+  last_error = message;
+  return TAIHRI_ERROR_INVALID_ARGUMENT;
+}
+
+}  // namespace
+
+extern "C" {
+
+void taihri_request_init(taihri_request* request) {
+  if (!request) return;
+  *request = taihri_request{};
+  request->box = TAIHRI_BOX_OPTIONAL;
+  request->repetition_penalty = -1;
+}
+
+taihri_status taihri_session_open(const char* model_path, int threads, taihri_session** out) {
+  if (!model_path || !out) return invalid("taihri_session_open: null argument");
+  *out = nullptr;
+  return guarded(TAIHRI_ERROR_MODEL, [&] {
+    taihri::SessionOptions options;
+    options.threads = threads;
+    auto s = std::make_unique<taihri_session>();
+    s->session = taihri::Session::open(model_path, options);
+    *out = s.release();
+  });
+}
+
+void taihri_session_close(taihri_session* session) { delete session; }
+
+taihri_status taihri_run(taihri_session* session, const taihri_image* image, const taihri_intrinsics* intrinsics,
+                         const taihri_request* request, taihri_result** out) {
+  if (!session || !image || !intrinsics || !request || !out) return invalid("taihri_run: null argument");
+  *out = nullptr;
+  return guarded(TAIHRI_ERROR_INVALID_ARGUMENT, [&] {
+    taihri::Request r;
+    r.image.data = image->data;
+    r.image.width = image->width;
+    r.image.height = image->height;
+    r.image.stride = image->stride;
+    switch (image->layout) {
+      case TAIHRI_IMAGE_RGB8: r.image.layout = taihri::ImageLayout::kRgb8; break;
+      case TAIHRI_IMAGE_RGBA8: r.image.layout = taihri::ImageLayout::kRgba8; break;
+      case TAIHRI_IMAGE_BGR8: r.image.layout = taihri::ImageLayout::kBgr8; break;
+      case TAIHRI_IMAGE_GRAY8: r.image.layout = taihri::ImageLayout::kGray8; break;
+      default: throw taihri::Error("unknown image layout " + std::to_string(int(image->layout)));
+    }
+    r.intrinsics = {intrinsics->fx, intrinsics->fy, intrinsics->cx, intrinsics->cy};
+    if (request->instruction && request->keypoints) throw taihri::Error("give either an instruction or keypoints");
+    if (request->instruction) r.instruction = request->instruction;
+    if (request->keypoints) {
+      for (int id : taihri::parse_joint_list(request->keypoints)) r.joints.emplace_back(taihri::kJointNames[size_t(id)]);
+    }
+    if (!request->instruction && !request->keypoints) throw taihri::Error("give an instruction or keypoints");
+    switch (request->box) {
+      case TAIHRI_BOX_OPTIONAL: r.options.box = taihri::BoxMode::kOptional; break;
+      case TAIHRI_BOX_ON: r.options.box = taihri::BoxMode::kOn; break;
+      case TAIHRI_BOX_OFF: r.options.box = taihri::BoxMode::kOff; break;
+      default: throw taihri::Error("unknown box mode " + std::to_string(int(request->box)));
+    }
+    r.options.max_new_tokens = request->max_new_tokens;
+    r.options.repetition_penalty = request->repetition_penalty;
+    r.options.crop = request->crop;
+    r.options.any_order = request->any_order != 0;
+    auto result = std::make_unique<taihri_result>();
+    result->result = session->session->run(r);
+    taihri::ResultJsonOptions json;
+    json.indent = -1;
+    json.timings_ms = {{"total", result->result.timings.total_ms}};
+    result->json = taihri::result_to_json(result->result.keypoints, result->result.geometry, json);
+    *out = result.release();
+  });
+}
+
+void taihri_result_free(taihri_result* result) { delete result; }
+
+const char* taihri_result_json(const taihri_result* result) { return result ? result->json.c_str() : ""; }
+
+const char* taihri_result_raw_text(const taihri_result* result) {
+  return result ? result->result.keypoints.raw_text.c_str() : "";
+}
+
+int taihri_result_joint_count(const taihri_result* result) {
+  return result ? int(result->result.keypoints.keypoints_2d.size()) : 0;
+}
+
+taihri_status taihri_result_joint(const taihri_result* result, int i, const char** name, double uv[2], double xyz[3],
+                                  int* visible_2d, int* visible_3d) {
+  if (!result) return invalid("taihri_result_joint: null result");
+  const auto& k = result->result.keypoints;
+  if (i < 0 || size_t(i) >= k.keypoints_2d.size()) return invalid("taihri_result_joint: index out of range");
+  const auto& p2 = k.keypoints_2d[size_t(i)];
+  const auto& p3 = k.keypoints_3d[size_t(i)];
+  if (name) *name = p2.name.c_str();
+  if (uv) uv[0] = p2.u, uv[1] = p2.v;
+  if (xyz) xyz[0] = p3.x, xyz[1] = p3.y, xyz[2] = p3.z;
+  if (visible_2d) *visible_2d = p2.visible;
+  if (visible_3d) *visible_3d = p3.visible;
+  return TAIHRI_OK;
+}
+
+int taihri_result_box(const taihri_result* result, double box[4]) {
+  if (!result || !result->result.keypoints.box) return 0;
+  const auto& b = *result->result.keypoints.box;
+  if (box) box[0] = b.x0, box[1] = b.y0, box[2] = b.x1, box[3] = b.y1;
+  return 1;
+}
+
+double taihri_result_total_ms(const taihri_result* result) { return result ? result->result.timings.total_ms : 0; }
+
+const char* taihri_last_error(void) { return last_error.c_str(); }
+
+}  // extern "C"

@@ -1,0 +1,92 @@
+// The library API for robot code: a Session loads a .taihri model once and answers many
+// requests (an RGB frame, its intrinsics and an instruction) with metric 3D keypoints.
+//
+// Threads: a Session may be shared by threads; run() calls are serialised by the Session (one
+// request at a time uses all of its worker threads). For parallel requests open one Session per
+// thread: they share the mapped model file pages through the OS page cache but nothing else.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "taihri/geometry.h"
+#include "taihri/keypoints.h"
+
+namespace taihri {
+
+struct SessionOptions {
+  int threads = 0;       // worker threads for kernels; 0: the physical cores
+  bool verbose = false;  // log the kernel paths and model summary to stderr at open
+};
+
+// Channel layout of a caller's image buffer.
+enum class ImageLayout { kRgb8, kRgba8, kBgr8, kGray8 };
+
+// A view of the caller's pixels; nothing is copied until the request runs.
+struct ImageView {
+  const uint8_t* data = nullptr;
+  int width = 0, height = 0;
+  size_t stride = 0;  // bytes per row; 0: tightly packed
+  ImageLayout layout = ImageLayout::kRgb8;
+};
+
+enum class BoxMode { kOff, kOn, kOptional };
+
+struct RequestOptions {
+  BoxMode box = BoxMode::kOptional;
+  int64_t max_new_tokens = 0;       // 0: the model's generation default
+  double repetition_penalty = -1;   // < 0: the model's default (TAIHRI: 1.05); 1 disables it
+  int crop = 0;                     // centre crop of the focal-unified image; 0: none
+  int64_t min_pixels = 0;           // 0: TAIHRI's limits from the model file
+  int64_t max_pixels = 0;
+  bool any_order = false;           // requested joints may come in any order
+  bool constrained = true;          // grammar-constrained decoding (false: free text)
+  bool jump_forward = true;         // run forced tokens in one batched forward pass
+};
+
+struct Request {
+  ImageView image;
+  Intrinsics intrinsics;
+  // Either an instruction ("shake my right hand", or the keypoint-list template), or joints.
+  std::string instruction;
+  std::vector<std::string> joints;
+  RequestOptions options;
+};
+
+struct Timings {
+  double preprocess_ms = 0, vision_ms = 0, prefill_ms = 0, decode_ms = 0, total_ms = 0;
+  int64_t image_tokens = 0, prompt_tokens = 0, generated_tokens = 0;
+  int64_t forward_passes = 0;  // decoder invocations after the prefill
+};
+
+struct Result {
+  KeypointResult keypoints;  // raw text, box, 2D pixels and 3D metres, problems
+  InputGeometry geometry;    // how the original image became the model input
+  Timings timings;
+  std::vector<int> requested_joints;
+};
+
+class Session {
+ public:
+  // Throws taihri::Error for a missing, corrupt or unsupported model file.
+  static std::unique_ptr<Session> open(const std::string& model_path, const SessionOptions& options = {});
+  ~Session();
+
+  // Throws taihri::Error for bad input (image, intrinsics, unknown joint, empty prompt, a prompt
+  // longer than the context).
+  Result run(const Request& request);
+
+  // Human-readable summary of the model and the kernel paths in use.
+  std::string describe() const;
+
+  struct Impl;
+
+ private:
+  explicit Session(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace taihri

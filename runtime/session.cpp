@@ -1,0 +1,303 @@
+// One TAIHRI request, end to end (spec/taihri.md): focal unification and crop, Qwen3-VL
+// preprocessing with TAIHRI's pixel limits, the vision encoder, the chat prompt, prefill,
+// grammar-constrained greedy decoding with jump-forward, and the decoding of bins to pixels
+// and metres.
+#include "taihri/session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <unordered_set>
+
+#include "kernels/dispatch.h"
+#include "kernels/thread_pool.h"
+#include "runtime/generate.h"
+#include "runtime/grammar/taihri_grammar.h"
+#include "runtime/image.h"
+#include "runtime/model_file.h"
+#include "runtime/preprocess.h"
+#include "runtime/taihri/input.h"
+#include "runtime/text.h"
+#include "runtime/vision.h"
+#include "runtime/weights.h"
+#include "taihri/error.h"
+#include "tokenizer/chat_template.h"
+#include "tokenizer/tokenizer.h"
+
+namespace taihri {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+PixelFormat pixel_format(ImageLayout layout) {
+  switch (layout) {
+    case ImageLayout::kRgb8: return PixelFormat::Rgb8;
+    case ImageLayout::kRgba8: return PixelFormat::Rgba8;
+    case ImageLayout::kBgr8: return PixelFormat::Bgr8;
+    case ImageLayout::kGray8: return PixelFormat::Gray8;
+  }
+  throw Error("unknown image layout");
+}
+
+int channels(ImageLayout layout) {
+  switch (layout) {
+    case ImageLayout::kRgb8:
+    case ImageLayout::kBgr8: return 3;
+    case ImageLayout::kRgba8: return 4;
+    case ImageLayout::kGray8: return 1;
+  }
+  return 0;
+}
+
+grammar::BoxMode grammar_box(BoxMode mode) {
+  switch (mode) {
+    case BoxMode::kOff: return grammar::BoxMode::kOff;
+    case BoxMode::kOn: return grammar::BoxMode::kOn;
+    case BoxMode::kOptional: return grammar::BoxMode::kOptional;
+  }
+  return grammar::BoxMode::kOptional;
+}
+
+// RepetitionPenaltyLogitsProcessor on one value.
+float penalised(float logit, float penalty) { return logit > 0 ? logit / penalty : logit * penalty; }
+
+}  // namespace
+
+struct Session::Impl {
+  ModelFile file;
+  std::unique_ptr<tok::Tokenizer> tokenizer;
+  std::unique_ptr<Weights> weights;
+  std::unique_ptr<VisionEncoder> vision;
+  std::unique_ptr<TextSession> text;
+  std::shared_ptr<const grammar::Grammar> grammar;
+  std::unique_ptr<kernels::ThreadPool> pool;
+  std::mutex mutex;
+  double load_ms = 0;
+
+  explicit Impl(ModelFile f) : file(std::move(f)) {}
+
+  Result run(const Request& request);
+  std::vector<int64_t> decode_constrained(std::span<const int64_t> prompt, std::vector<float> logits,
+                                          const std::vector<int>& joints, const RequestOptions& options,
+                                          int64_t max_new_tokens, float penalty, Timings& timings);
+};
+
+Session::Session(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Session::~Session() = default;
+
+std::unique_ptr<Session> Session::open(const std::string& model_path, const SessionOptions& options) {
+  auto start = Clock::now();
+  if (options.threads < 0) throw Error("threads must not be negative");
+  auto impl = std::make_unique<Impl>(ModelFile::open(model_path));
+  impl->tokenizer = std::make_unique<tok::Tokenizer>(tok::Tokenizer::from_blob(impl->file.tokenizer_section()));
+  const ModelConfig& config = impl->file.config();
+  if (impl->tokenizer->size() > config.text.vocab_size) {
+    throw Error("model file '" + model_path + "': its tokenizer has more ids than the model has logits");
+  }
+  impl->weights = std::make_unique<Weights>(impl->file);
+  impl->vision = std::make_unique<VisionEncoder>(*impl->weights);
+  impl->text = std::make_unique<TextSession>(*impl->weights);
+  impl->grammar = grammar::Grammar::compile(
+      grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
+  impl->pool = std::make_unique<kernels::ThreadPool>(options.threads);
+  impl->load_ms = ms_since(start);
+  std::unique_ptr<Session> session(new Session(std::move(impl)));
+  if (options.verbose) std::fprintf(stderr, "%s", session->describe().c_str());
+  return session;
+}
+
+std::string Session::describe() const {
+  const ModelConfig& c = impl_->file.config();
+  const auto& g = impl_->grammar->stats();
+  std::ostringstream s;
+  s << "model: " << impl_->file.path() << " (" << impl_->file.tensors().size() << " tensors, "
+    << impl_->file.file_size() / 1000000 << " MB), text " << c.text.num_hidden_layers << "x" << c.text.hidden_size
+    << ", vision " << c.vision.depth << "x" << c.vision.hidden_size << ", vocab " << c.text.vocab_size << "\n"
+    << kernels::describe_kernels() << "\n"
+    << "threads: " << impl_->pool->size() << "\n"
+    << "grammar: " << g.states << " states, " << g.token_edges << " token edges, " << g.table_bytes / 1024
+    << " KiB\n"
+    << "loaded in " << impl_->load_ms << " ms\n";
+  return s.str();
+}
+
+Result Session::run(const Request& request) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->run(request);
+}
+
+Result Session::Impl::run(const Request& request) {
+  auto start = Clock::now();
+  const ModelConfig& config = file.config();
+  const RequestOptions& options = request.options;
+  Result result;
+
+  // The request: image, intrinsics, which joints, which prompt.
+  const ImageView& view = request.image;
+  if (!view.data) throw Error("the request has no image");
+  if (view.width <= 0 || view.height <= 0) throw Error("the image has no pixels");
+  size_t row_bytes = size_t(view.width) * size_t(channels(view.layout));
+  size_t stride = view.stride ? view.stride : row_bytes;
+  if (stride < row_bytes) throw Error("the image stride is smaller than a row of pixels");
+  validate_intrinsics(request.intrinsics);
+  if (options.crop < 0) throw Error("the crop size must not be negative");
+  if (options.max_new_tokens < 0) throw Error("max_new_tokens must not be negative");
+  if (!request.instruction.empty() && !request.joints.empty()) {
+    throw Error("give either an instruction or a joint list, not both");
+  }
+  std::vector<int> joints;
+  std::string prompt_text;
+  if (!request.joints.empty()) {
+    for (const auto& name : request.joints) joints.push_back(joint_index(name));
+    std::vector<int> sorted = joints;
+    std::sort(sorted.begin(), sorted.end());
+    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) throw Error("a joint is requested twice");
+    prompt_text = keypoint_prompt(joints);
+  } else {
+    std::string trimmed = request.instruction;
+    trimmed.erase(0, trimmed.find_first_not_of(" \t\r\n"));
+    if (trimmed.empty()) throw Error("the instruction is empty");
+    prompt_text = request.instruction;
+    if (auto listed = joints_from_prompt(request.instruction)) joints = *listed;
+  }
+  result.requested_joints = joints;
+
+  // spec/taihri.md §2: focal unification, crop, then Qwen3-VL preprocessing with TAIHRI's limits.
+  RgbImage rgb = to_rgb8(PixelBuffer{view.data, view.width, view.height, stride, pixel_format(view.layout)});
+  ModelInput input = unify_focal_and_crop(rgb, request.intrinsics, geometry_options(config.task, options.crop));
+  result.geometry = input.geometry;
+  int64_t min_pixels = options.min_pixels ? options.min_pixels : config.task.task_min_pixels;
+  int64_t max_pixels = options.max_pixels ? options.max_pixels : config.task.task_max_pixels;
+  PreprocessConfig pre = with_pixel_limits(config.preprocess, min_pixels, max_pixels);
+  PixelValues pixels = preprocess_image(input.image, pre);
+  result.timings.preprocess_ms = ms_since(start);
+
+  auto t_vision = Clock::now();
+  PatchGrid grid{pixels.grid_t, pixels.grid_h, pixels.grid_w};
+  VisionFeatures features = vision->encode(pixels.data.data(), pixels.num_patches, std::span(&grid, 1));
+  result.timings.vision_ms = ms_since(t_vision);
+  result.timings.image_tokens = features.tokens;
+
+  // spec/taihri.md §3: system prompt, one user turn with the image then the text.
+  std::vector<tok::ChatMessage> messages;
+  if (!config.task.system_prompt.empty()) {
+    messages.push_back({tok::ChatRole::System, {tok::ChatItem::Text(config.task.system_prompt)}});
+  }
+  messages.push_back({tok::ChatRole::User,
+                      {tok::ChatItem::Image(int32_t(features.tokens)), tok::ChatItem::Text(prompt_text)}});
+  tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, messages);
+  std::vector<int64_t> ids(prompt.ids.begin(), prompt.ids.end());
+  result.timings.prompt_tokens = int64_t(ids.size());
+  int64_t max_new = options.max_new_tokens ? options.max_new_tokens : config.generation.max_new_tokens;
+  if (int64_t(ids.size()) + max_new > config.text.max_position_embeddings) {
+    throw Error("the prompt (" + std::to_string(ids.size()) + " tokens) plus " + std::to_string(max_new) +
+                " new tokens exceeds the model's context of " + std::to_string(config.text.max_position_embeddings));
+  }
+  float penalty = float(options.repetition_penalty < 0 ? config.generation.repetition_penalty : options.repetition_penalty);
+  if (!(penalty > 0) || !std::isfinite(penalty)) throw Error("the repetition penalty must be positive");
+
+  auto t_prefill = Clock::now();
+  text->truncate(0);
+  RopeIndex rope = get_rope_index(ids, std::span(&grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id);
+  std::vector<float> logits = text->prefill(ids, &features, rope);
+  result.timings.prefill_ms = ms_since(t_prefill);
+
+  auto t_decode = Clock::now();
+  std::vector<int64_t> generated;
+  if (options.constrained) {
+    generated = decode_constrained(ids, std::move(logits), joints, options, max_new, penalty, result.timings);
+  } else {
+    GenerateOptions g;
+    g.max_new_tokens = max_new;
+    g.repetition_penalty = penalty;
+    g.stop_ids = config.generation.eos_token_ids;
+    generated = generate_greedy(*text, ids, std::move(logits), g).tokens;
+    result.timings.forward_passes = int64_t(generated.size()) - 1;
+  }
+  result.timings.decode_ms = ms_since(t_decode);
+  result.timings.generated_tokens = int64_t(generated.size());
+
+  std::vector<int32_t> out_ids(generated.begin(), generated.end());
+  std::string raw = tokenizer->decode(out_ids, false);
+  result.keypoints = decode_text(raw, result.geometry, interaction_volume(config.task), joints);
+  result.timings.total_ms = ms_since(start);
+  return result;
+}
+
+// Greedy decoding under the TAIHRI grammar. Each step picks the best allowed id of the
+// penalised logits; a run of forced tokens (the grammar allows one continuation) is appended
+// without choosing and, with jump_forward, fed to the decoder in one batched pass.
+std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> prompt, std::vector<float> logits,
+                                                       const std::vector<int>& joints, const RequestOptions& options,
+                                                       int64_t max_new_tokens, float penalty, Timings& timings) {
+  grammar::Request g;
+  g.joints = joints;
+  g.any_order = options.any_order;
+  g.box = grammar_box(options.box);
+  g.max_new_tokens = max_new_tokens;
+  grammar::GrammarState state(grammar, g);
+  std::unordered_set<int64_t> seen(prompt.begin(), prompt.end());
+  std::vector<int64_t> out;
+  const int64_t delta = text->rope_delta();
+  auto feed = [&](std::span<const int64_t> tokens) {
+    RopeIndex r;
+    r.length = int64_t(tokens.size());
+    r.rope_delta = delta;
+    r.positions.resize(size_t(3 * r.length));
+    for (int64_t i = 0; i < r.length; ++i) {
+      int64_t p = text->cache_len() + i + delta;
+      for (int axis = 0; axis < 3; ++axis) r.positions[size_t(axis * r.length + i)] = p;
+    }
+    ++timings.forward_passes;
+    logits = text->prefill(tokens, nullptr, r);
+  };
+  bool logits_fresh = true;  // `logits` belong to the current end of the sequence
+  while (!state.finished()) {
+    std::span<const int32_t> forced = state.forced();
+    if (!forced.empty()) {
+      std::vector<int64_t> run(forced.begin(), forced.end());
+      for (int64_t id : run) {
+        state.advance(int32_t(id));
+        out.push_back(id);
+        seen.insert(id);
+      }
+      if (state.finished()) break;
+      if (options.jump_forward) {
+        feed(run);
+      } else {
+        for (int64_t id : run) feed(std::span(&id, 1));
+      }
+      logits_fresh = true;
+      continue;
+    }
+    if (!logits_fresh) throw Error("internal: constrained decoding lost its logits");
+    grammar::Allowed allowed = state.allowed();
+    int32_t best = -1;
+    float best_score = -INFINITY;
+    for (int32_t id : allowed.ids) {
+      float s = logits[size_t(id)];
+      if (penalty != 1.0f && seen.count(id)) s = penalised(s, penalty);
+      if (best < 0 || s > best_score) {
+        best = id;
+        best_score = s;
+      }
+    }
+    state.advance(best);
+    out.push_back(best);
+    seen.insert(best);
+    if (state.finished()) break;
+    int64_t id = best;
+    feed(std::span(&id, 1));
+  }
+  return out;
+}
+
+}  // namespace taihri
