@@ -198,7 +198,11 @@ std::shared_ptr<const Tokenizer::Model> finish_model(std::unique_ptr<Tokenizer::
   m.size = vocab_count;
   for (size_t i = 0; i < m.added.size(); ++i) {
     const AddedToken& t = m.added[i];
-    if (t.id < 0 || t.id >= (1 << 26)) fail("added token id " + std::to_string(t.id) + " out of range");
+    // HF gives added tokens a vocab id or the next free one, so no id lies beyond this bound;
+    // checking it also bounds what a hostile file can make us allocate.
+    if (t.id < 0 || size_t(t.id) >= size_t(vocab_count) + m.added.size()) {
+      fail("added token id " + std::to_string(t.id) + " out of range");
+    }
     if (t.content.empty()) fail("added token " + std::to_string(t.id) + " has empty content");
     if (unicode::first_invalid_utf8(t.content) != std::string_view::npos) {
       fail("added token " + std::to_string(t.id) + " is not valid UTF-8");

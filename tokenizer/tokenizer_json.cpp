@@ -118,6 +118,8 @@ class JsonLoader {
       entries.emplace_back(int32_t(id), std::move(*bytes));
       max_id = std::max(max_id, int32_t(id));
     }
+    // Ids may have holes, but not so many that a small file makes us allocate without bound.
+    if (size_t(max_id) >= 4 * entries.size() + 1024) fail("vocab ids are too sparse (max id " + std::to_string(max_id) + ")");
     std::vector<const std::string*> by_id(size_t(max_id) + 1, nullptr);
     for (const auto& [id, bytes] : entries) {
       if (by_id[size_t(id)]) fail("two vocab entries have id " + std::to_string(id));

@@ -10,6 +10,7 @@
 
 #include "test_util.h"
 #include "weights_tools/model_writer.h"
+#include "weights_tools/presets.h"
 
 namespace taihri::tok::test {
 namespace {
@@ -69,7 +70,7 @@ TEST(Cli, DecodesWithAndWithoutSpecialTokens) {
 TEST(Cli, ReadsTheTokenizerOfAModelFile) {
   fs::path model = fs::temp_directory_path() / ("taihri_tokenize_test_" + std::to_string(::getpid()) + ".taihri");
   ModelWriter writer = ModelWriter::to_file(model.string());
-  writer.begin(ModelConfig{}, taihri().to_blob());
+  writer.begin(preset_config("tiny"), taihri().to_blob());
   writer.finish();
   CliRun run = run_cli("--tokenizer " + model.string(), "{\"text\": \"<|kpt2d_start|><261>\"}\n");
   fs::remove(model);

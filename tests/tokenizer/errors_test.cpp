@@ -93,6 +93,9 @@ TEST(Errors, BrokenVocabAndMerges) {
   j["model"]["vocab"]["xy"] = 256;  // the id of "ab"
   expect_error(j, "two vocab entries have id 256");
   j = base;
+  j["model"]["vocab"]["far"] = 60000000;
+  expect_error(j, "too sparse");
+  j = base;
   j["added_tokens"].push_back({{"id", 300}});
   expect_error(j, "lacks its content");
   j = base;
