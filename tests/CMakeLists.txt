@@ -1,6 +1,7 @@
 # One GoogleTest program per subfolder (tests/<area>/*_test.cpp -> taihri_<area>_tests), so a
 # kernel's test is found by its name and areas build independently.
 include(GoogleTest)
+
 # Tests start the CLI with std::system; in a cross build that too has to go through the emulator.
 set(taihri_cli "$<TARGET_FILE:taihri>")
 if(CMAKE_CROSSCOMPILING_EMULATOR)
@@ -10,6 +11,18 @@ if(CMAKE_CROSSCOMPILING_EMULATOR)
        CONTENT "#!/bin/sh\nexec \"${emulator}\" \"$<TARGET_FILE:taihri>\" \"$@\"\n"
        FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
 endif()
+# Tiny random models (fixture shapes) made once per ctest run for the end-to-end areas: one with
+# the stock Qwen3 vocabulary, one with TAIHRI's single-token markers, joints and bins.
+set(TAIHRI_TINY_MODEL ${CMAKE_BINARY_DIR}/test-models/tiny_random.taihri)
+set(TAIHRI_TINY_TAIHRI_MODEL ${CMAKE_BINARY_DIR}/test-models/tiny_random_taihri_vocab.taihri)
+add_test(NAME make_tiny_random_models
+         COMMAND sh -c "mkdir -p ${CMAKE_BINARY_DIR}/test-models && \
+                        ${taihri_cli} make-random --preset tiny --seed 7 --out ${TAIHRI_TINY_MODEL} \
+                          --tokenizer ${TAIHRI_SHARED_DIR}/tokenizer/tokenizer.json && \
+                        ${taihri_cli} make-random --preset tiny --seed 7 --out ${TAIHRI_TINY_TAIHRI_MODEL} \
+                          --tokenizer ${TAIHRI_SHARED_DIR}/tokenizer/tokenizer_taihri.json")
+set_tests_properties(make_tiny_random_models PROPERTIES FIXTURES_SETUP tiny_models)
+set(areas_needing_models session)
 file(GLOB test_areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
   if(NOT IS_DIRECTORY ${area_dir} OR NOT EXISTS ${area_dir}/CMakeLists.txt AND NOT EXISTS ${area_dir})
@@ -31,9 +44,23 @@ foreach(area_dir ${test_areas})
   target_compile_definitions(${target} PRIVATE
     TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}"
     TAIHRI_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    TAIHRI_CLI="${taihri_cli}")
+    TAIHRI_CLI="${taihri_cli}"
+    TAIHRI_TINY_MODEL="${TAIHRI_TINY_MODEL}"
+    TAIHRI_TINY_TAIHRI_MODEL="${TAIHRI_TINY_TAIHRI_MODEL}")
   add_dependencies(${target} taihri)
   taihri_warnings(${target})
+  set(extra_properties "")
+  if(area IN_LIST areas_needing_models)
+    set(extra_properties FIXTURES_REQUIRED tiny_models)
+  endif()
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS ${area})
+                       PROPERTIES LABELS ${area} ${extra_properties})
 endforeach()
+
+# The C API from a C program.
+add_executable(taihri_c_api_test ${CMAKE_CURRENT_SOURCE_DIR}/c_api/c_api_test.c)
+target_link_libraries(taihri_c_api_test PRIVATE taihri_c)
+set_target_properties(taihri_c_api_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_compile_options(taihri_c_api_test PRIVATE -Wall -Wextra $<$<BOOL:${TAIHRI_WERROR}>:-Werror>)
+add_test(NAME c_api COMMAND taihri_c_api_test ${TAIHRI_TINY_MODEL})
+set_tests_properties(c_api PROPERTIES FIXTURES_REQUIRED tiny_models LABELS c_api)

@@ -1,0 +1,87 @@
+/* The C API from plain C: open a model, run a request on a synthetic frame, read the joints,
+ * and check that bad arguments come back as status codes with a message. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "taihri/taihri_c.h"
+
+static int failures = 0;
+#define CHECK(cond)                                                   \
+  do {                                                                \
+    if (!(cond)) {                                                    \
+      fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
+      ++failures;                                                     \
+    }                                                                 \
+  } while (0)
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    fprintf(stderr, "usage: taihri_c_api_test model.taihri\n");
+    return 2;
+  }
+  taihri_session* session = NULL;
+  CHECK(taihri_session_open("/nonexistent.taihri", 1, &session) == TAIHRI_ERROR_MODEL);
+  CHECK(session == NULL);
+  CHECK(strlen(taihri_last_error()) > 0);
+  CHECK(taihri_session_open(NULL, 1, &session) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  if (taihri_session_open(argv[1], 1, &session) != TAIHRI_OK) {
+    fprintf(stderr, "open failed: %s\n", taihri_last_error());
+    return 1;
+  }
+
+  enum { W = 160, H = 120 };
+  static uint8_t pixels[H][W][3];
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      pixels[y][x][0] = (uint8_t)(x * 255 / W);
+      pixels[y][x][1] = (uint8_t)(y * 255 / H);
+      pixels[y][x][2] = (uint8_t)((x + y) & 0xFF);
+    }
+  taihri_image image = {&pixels[0][0][0], W, H, 0, TAIHRI_IMAGE_RGB8};
+  taihri_intrinsics k = {400, 400, 80, 60};
+  taihri_request request;
+  taihri_request_init(&request);
+  request.keypoints = "right_shoulder,right_elbow,right_wrist";
+  request.max_new_tokens = 200;
+
+  taihri_result* result = NULL;
+  taihri_status st = taihri_run(session, &image, &k, &request, &result);
+  CHECK(st == TAIHRI_OK);
+  if (st != TAIHRI_OK) fprintf(stderr, "run failed: %s\n", taihri_last_error());
+  if (result) {
+    CHECK(taihri_result_joint_count(result) == 3);
+    const char* name = NULL;
+    double uv[2], xyz[3];
+    int v2 = 0, v3 = 0;
+    CHECK(taihri_result_joint(result, 2, &name, uv, xyz, &v2, &v3) == TAIHRI_OK);
+    CHECK(name && strcmp(name, "right_wrist") == 0);
+    CHECK(v2 == 1 && v3 == 1);
+    CHECK(xyz[2] >= 0 && xyz[2] <= 4 && isfinite(uv[0]));
+    CHECK(taihri_result_joint(result, 3, &name, uv, xyz, &v2, &v3) == TAIHRI_ERROR_INVALID_ARGUMENT);
+    CHECK(strstr(taihri_result_json(result), "\"keypoints_3d\"") != NULL);
+    CHECK(strstr(taihri_result_raw_text(result), "<|kpt3d_end|>") != NULL);
+    CHECK(taihri_result_total_ms(result) > 0);
+    taihri_result_free(result);
+  }
+
+  taihri_intrinsics bad_k = {0, 400, 80, 60};
+  result = NULL;
+  CHECK(taihri_run(session, &image, &bad_k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(result == NULL);
+  CHECK(strstr(taihri_last_error(), "f") != NULL);
+  request.keypoints = "right_tail";
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  request.keypoints = NULL;
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(taihri_run(session, NULL, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+
+  taihri_session_close(session);
+  if (failures) {
+    fprintf(stderr, "%d check(s) failed\n", failures);
+    return 1;
+  }
+  printf("c api: all checks passed\n");
+  return 0;
+}

@@ -1,0 +1,264 @@
+// The whole request path on tiny random models: valid answers for every mode and vocabulary,
+// jump-forward that changes nothing but the number of forward passes, and clear errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "runtime/image.h"
+#include "taihri/error.h"
+#include "taihri/session.h"
+
+namespace taihri {
+namespace {
+
+const std::string kImage = std::string(TAIHRI_SHARED_DIR) + "/fixtures/qwen3vl-tiny/image.png";
+
+Session& stock_session() {
+  static std::unique_ptr<Session> s = Session::open(TAIHRI_TINY_MODEL);
+  return *s;
+}
+
+Session& taihri_vocab_session() {
+  static std::unique_ptr<Session> s = Session::open(TAIHRI_TINY_TAIHRI_MODEL);
+  return *s;
+}
+
+const RgbImage& image() {
+  static RgbImage img = from_cv_mat(cv::imread(kImage, cv::IMREAD_UNCHANGED));
+  return img;
+}
+
+// A small request: the fixture image at f = 500 becomes 640×448 after focal unification, and
+// the pixel limit keeps the vision encoder cheap.
+Request small_request() {
+  Request r;
+  r.image = {image().pixels.data(), image().width, image().height, image().stride, ImageLayout::kRgb8};
+  r.intrinsics = {500, 500, 160, 112};
+  r.options.max_pixels = 100000;
+  r.options.max_new_tokens = 200;
+  return r;
+}
+
+void expect_complete(const Result& r, const std::vector<std::string>& joints) {
+  ASSERT_EQ(r.keypoints.keypoints_2d.size(), joints.size()) << r.keypoints.raw_text;
+  for (size_t i = 0; i < joints.size(); ++i) {
+    EXPECT_EQ(r.keypoints.keypoints_2d[i].name, joints[i]);
+    EXPECT_TRUE(r.keypoints.keypoints_2d[i].visible) << r.keypoints.raw_text;
+    EXPECT_TRUE(r.keypoints.keypoints_3d[i].visible) << r.keypoints.raw_text;
+    const auto& p = r.keypoints.keypoints_3d[i];
+    EXPECT_GE(p.x, -2.5);
+    EXPECT_LE(p.x, 2.5);
+    EXPECT_GE(p.z, 0.0);
+    EXPECT_LE(p.z, 4.0);
+  }
+  EXPECT_TRUE(r.keypoints.problems.empty()) << r.keypoints.raw_text;
+  EXPECT_NE(r.keypoints.raw_text.find("<|im_end|>"), std::string::npos);
+}
+
+TEST(Session, RequestedJointsInBothVocabularies) {
+  std::vector<std::string> joints = {"left_shoulder", "left_elbow", "left_wrist"};
+  for (Session* s : {&stock_session(), &taihri_vocab_session()}) {
+    Request r = small_request();
+    r.joints = joints;
+    Result res = s->run(r);
+    expect_complete(res, joints);
+    EXPECT_EQ(res.requested_joints, (std::vector<int>{16, 18, 20}));
+    EXPECT_GT(res.timings.image_tokens, 0);
+    EXPECT_GT(res.timings.total_ms, 0);
+    EXPECT_LT(res.timings.forward_passes, res.timings.generated_tokens);
+  }
+}
+
+TEST(Session, KeypointPromptSelectsTheJoints) {
+  Request r = small_request();
+  r.instruction = "Can you provide the 2D and 3D coordinates of the following keypoints of the person: right_wrist, neck?";
+  Result res = taihri_vocab_session().run(r);
+  expect_complete(res, {"right_wrist", "neck"});
+}
+
+TEST(Session, JumpForwardChangesOnlyTheForwardPasses) {
+  for (Session* s : {&stock_session(), &taihri_vocab_session()}) {
+    Request r = small_request();
+    r.joints = {"right_shoulder", "right_elbow", "right_wrist", "left_hip", "left_knee", "neck"};
+    r.options.repetition_penalty = 1.05;
+    r.options.max_new_tokens = 400;
+    Result fast = s->run(r);
+    r.options.jump_forward = false;
+    Result slow = s->run(r);
+    EXPECT_EQ(fast.keypoints.raw_text, slow.keypoints.raw_text);
+    EXPECT_EQ(fast.timings.generated_tokens, slow.timings.generated_tokens);
+    EXPECT_LT(fast.timings.forward_passes, slow.timings.forward_passes);
+  }
+}
+
+TEST(Session, FreeInstructionAndBoxModes) {
+  Request r = small_request();
+  r.instruction = "Shake my right hand.";
+  r.options.box = BoxMode::kOn;
+  Result res = taihri_vocab_session().run(r);
+  ASSERT_TRUE(res.keypoints.box.has_value()) << res.keypoints.raw_text;
+  EXPECT_LE(res.keypoints.box->x0, res.keypoints.box->x1);
+  EXPECT_LE(res.keypoints.box->y0, res.keypoints.box->y1);
+  EXPECT_GE(res.keypoints.keypoints_2d.size(), 1u);
+  EXPECT_LE(res.keypoints.keypoints_2d.size(), 22u);
+  EXPECT_TRUE(res.keypoints.problems.empty()) << res.keypoints.raw_text;
+  r.options.box = BoxMode::kOff;
+  res = taihri_vocab_session().run(r);
+  EXPECT_FALSE(res.keypoints.box.has_value());
+  EXPECT_EQ(res.keypoints.raw_text.find("<|box_start|>"), std::string::npos);
+}
+
+TEST(Session, TheBudgetAlwaysClosesTheAnswer) {
+  Request r = small_request();
+  r.instruction = "Give the person a big hug.";
+  r.options.max_new_tokens = 40;
+  Result res = taihri_vocab_session().run(r);
+  EXPECT_LE(res.timings.generated_tokens, 40);
+  EXPECT_NE(res.keypoints.raw_text.find("<|kpt3d_end|><|im_end|>"), std::string::npos) << res.keypoints.raw_text;
+}
+
+TEST(Session, UnconstrainedDecodingRunsAndReportsWhatDoesNotParse) {
+  Request r = small_request();
+  r.joints = {"head"};
+  r.options.constrained = false;
+  r.options.max_new_tokens = 8;
+  Result res = stock_session().run(r);
+  EXPECT_LE(res.timings.generated_tokens, 8);
+  ASSERT_EQ(res.keypoints.keypoints_2d.size(), 1u);
+  EXPECT_FALSE(res.keypoints.problems.empty());
+}
+
+template <class Fn>
+std::string error_of(Fn&& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Session, BadRequestsAreClearErrors) {
+  Session& s = stock_session();
+  auto with = [&](auto edit) {
+    Request r = small_request();
+    r.joints = {"head"};
+    edit(r);
+    return error_of([&] { s.run(r); });
+  };
+  EXPECT_NE(with([](Request& r) { r.image.data = nullptr; }), "");
+  EXPECT_NE(with([](Request& r) { r.image.width = 0; }), "");
+  EXPECT_NE(with([](Request& r) { r.image.stride = 3; }), "");
+  EXPECT_NE(with([](Request& r) { r.intrinsics.fx = 0; }), "");
+  EXPECT_NE(with([](Request& r) { r.intrinsics.fy = -1; }), "");
+  EXPECT_NE(with([](Request& r) { r.intrinsics.cx = NAN; }), "");
+  EXPECT_NE(with([](Request& r) { r.joints = {"left_tail"}; }).find("left_tail"), std::string::npos);
+  EXPECT_NE(with([](Request& r) { r.joints = {"head", "head"}; }), "");
+  EXPECT_NE(with([](Request& r) {
+              r.joints.clear();
+              r.instruction = "   ";
+            }),
+            "");
+  EXPECT_NE(with([](Request& r) { r.instruction = "both"; }), "");
+  EXPECT_NE(with([](Request& r) { r.options.max_new_tokens = 1 << 20; }).find("context"), std::string::npos);
+  EXPECT_NE(with([](Request& r) { r.options.max_new_tokens = 3; }), "");
+  EXPECT_NE(with([](Request& r) { r.options.repetition_penalty = 0; }), "");
+  EXPECT_NE(with([](Request& r) { r.options.crop = -5; }), "");
+  EXPECT_NE(error_of([] { Session::open(kImage); }).find("not a .taihri"), std::string::npos);
+  EXPECT_NE(error_of([] { Session::open("/nonexistent.taihri"); }), "");
+}
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+int cli(const std::string& args, const std::filesystem::path& out) {
+  std::string cmd = std::string(TAIHRI_CLI) + " run --model " + TAIHRI_TINY_TAIHRI_MODEL + " " + args + " > " +
+                    out.string() + " 2>&1";
+  return std::system(cmd.c_str());
+}
+
+TEST(TaihriRun, WritesWellFormedJsonAndOverlay) {
+  auto dir = std::filesystem::temp_directory_path() / "taihri_run_test";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::string common = "--image " + kImage + " --fx 500 --cx 160 --cy 112 --max-pixels 100000 --max-tokens 200 ";
+  ASSERT_EQ(cli(common + "--keypoints left_wrist,right_wrist --json " + (dir / "r.json").string() + " --overlay " +
+                    (dir / "o.png").string(),
+                dir / "log.txt"),
+            0)
+      << slurp(dir / "log.txt");
+  nlohmann::json j = nlohmann::json::parse(slurp(dir / "r.json"));
+  for (const char* key : {"raw_text", "bbox", "keypoints_2d", "keypoints_3d", "input", "timings_ms"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_EQ(j["keypoints_2d"].size(), 2u);
+  EXPECT_EQ(j["keypoints_3d"]["left_wrist"].size(), 3u);
+  EXPECT_EQ(j["input"]["width"], 320);
+  cv::Mat overlay = cv::imread((dir / "o.png").string());
+  EXPECT_EQ(overlay.cols, 320);
+
+  std::ofstream(dir / "ext.json") << R"({"camera_to_base": [[1,0,0,0.1],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]]})";
+  ASSERT_EQ(cli(common + "--task hand_shake --extrinsics " + (dir / "ext.json").string(), dir / "task.json"), 0)
+      << slurp(dir / "task.json");
+  nlohmann::json t = nlohmann::json::parse(slurp(dir / "task.json"));
+  ASSERT_TRUE(t.contains("keypoints_robot"));
+  double z_cam = t["keypoints_3d"]["right_wrist"][2].get<double>();
+  EXPECT_NEAR(t["keypoints_robot"]["right_wrist"][2].get<double>(), z_cam + 0.5, 1e-9);
+
+  std::filesystem::create_directories(dir / "batch");
+  std::filesystem::copy_file(kImage, dir / "batch" / "a.png");
+  std::filesystem::copy_file(kImage, dir / "batch" / "b.png");
+  std::ofstream(dir / "batch" / "broken.png") << "not a png";
+  EXPECT_NE(cli("--image-dir " + (dir / "batch").string() +
+                    " --fx 500 --cx 160 --cy 112 --max-pixels 100000 --keypoints head --json " +
+                    (dir / "batch.jsonl").string(),
+                dir / "batch.log"),
+            0);
+  std::ifstream lines(dir / "batch.jsonl");
+  int ok = 0, failed = 0;
+  for (std::string line; std::getline(lines, line);) {
+    nlohmann::json l = nlohmann::json::parse(line);
+    (l.contains("error") ? failed : ok)++;
+  }
+  EXPECT_EQ(ok, 2);
+  EXPECT_EQ(failed, 1);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TaihriRun, BadInputsExitNonZeroWithOneLine) {
+  auto dir = std::filesystem::temp_directory_path() / "taihri_run_errors";
+  std::filesystem::create_directories(dir);
+  std::string img = "--image " + kImage + " ";
+  const std::vector<std::string> bad = {
+      "--image /nonexistent.png --fx 500 --cx 1 --cy 1 --keypoints head",
+      img + "--fx 0 --cx 1 --cy 1 --keypoints head",
+      img + "--fx nan --cx 1 --cy 1 --keypoints head",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head,tail",
+      img + "--fx 500 --cx 1 --cy 1 --prompt ''",
+      img + "--fx 500 --cx 1 --cy 1",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --threads -1",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --bogus",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --max-tokens 1000000",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --task dance",
+  };
+  for (const auto& args : bad) {
+    EXPECT_NE(cli(args, dir / "err.txt"), 0) << args;
+    std::string err = slurp(dir / "err.txt");
+    EXPECT_NE(err.find("error"), std::string::npos) << args << ": " << err;
+    EXPECT_EQ(err.find("internal error"), std::string::npos) << args << ": " << err;
+  }
+  std::string cmd = std::string(TAIHRI_CLI) + " run --model " + kImage + " " + img +
+                    "--fx 500 --cx 1 --cy 1 --keypoints head > /dev/null 2>&1";
+  EXPECT_NE(std::system(cmd.c_str()), 0);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace taihri
