@@ -8,21 +8,21 @@ namespace taihri::tok {
 MergeTable::MergeTable(std::span<const Merge> merges, const std::array<int32_t, 256>& byte_ids) {
   // At most ~60% full, so probe runs stay short.
   size_t capacity = std::bit_ceil(std::max<size_t>(16, merges.size() * 5 / 3 + 1));
-  entries_.assign(capacity, Entry{kEmpty, 0, 0});
+  entries_.assign(capacity, kEmpty);
   mask_ = capacity - 1;
   shift_ = 64 - unsigned(std::countr_zero(capacity));
+  merged_.resize(merges.size());
   for (size_t rank = 0; rank < merges.size(); ++rank) {
     const Merge& m = merges[rank];
-    uint64_t key = pack(m.left, m.right);
-    size_t i = slot(key);
-    while (entries_[i].key != kEmpty && entries_[i].key != key) i = (i + 1) & mask_;
-    entries_[i] = Entry{key, uint32_t(rank), m.merged};
+    merged_[rank] = m.merged;
+    uint64_t pair = pack(m.left, m.right);
+    size_t i = slot(pair);
+    while (entries_[i] != kEmpty && (entries_[i] >> kRankBits) != pair) i = (i + 1) & mask_;
+    entries_[i] = pair << kRankBits | rank;
   }
-  byte_pairs_.assign(size_t(1) << 16, PairMerge{kNoRank, -1});
+  byte_pair_ranks_.resize(size_t(1) << 16);
   for (size_t a = 0; a < 256; ++a) {
-    for (size_t b = 0; b < 256; ++b) {
-      if (const Entry* e = find(byte_ids[a], byte_ids[b])) byte_pairs_[a << 8 | b] = {e->rank, e->merged};
-    }
+    for (size_t b = 0; b < 256; ++b) byte_pair_ranks_[a << 8 | b] = rank(byte_ids[a], byte_ids[b]);
   }
 }
 
@@ -51,38 +51,28 @@ void bpe_encode_word(std::string_view word, const std::array<int32_t, 256>& byte
 
 void bpe_scan(std::string_view word, const std::array<int32_t, 256>& byte_ids, const MergeTable& merges,
               BpeScratch& s, std::vector<int32_t>& out) {
-  constexpr uint32_t kNone = MergeTable::kNoRank;
   size_t n = word.size();
   s.ids.resize(n);
   s.ranks.resize(n);
-  s.merged.resize(n);
   for (size_t i = 0; i < n; ++i) s.ids[i] = byte_ids[static_cast<unsigned char>(word[i])];
-  // ranks[i] and merged[i] describe the pair (ids[i], ids[i + 1]).
-  auto look = [&](size_t i) {
-    const auto* e = merges.find(s.ids[i], s.ids[i + 1]);
-    s.ranks[i] = e ? e->rank : kNone;
-    s.merged[i] = e ? e->merged : -1;
-  };
+  // ranks[i] is the rank of the pair (ids[i], ids[i + 1]).
   for (size_t i = 0; i + 1 < n; ++i) {
-    MergeTable::PairMerge p = merges.byte_pair(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
-    s.ranks[i] = p.rank;
-    s.merged[i] = p.merged;
+    s.ranks[i] = merges.byte_pair_rank(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
   }
   while (n > 1) {
     size_t best = 0;
     for (size_t i = 1; i + 1 < n; ++i) {
       if (s.ranks[i] < s.ranks[best]) best = i;
     }
-    if (s.ranks[best] == kNone) break;
-    s.ids[best] = s.merged[best];
+    if (s.ranks[best] == MergeTable::kNoRank) break;
+    s.ids[best] = merges.merged(s.ranks[best]);
     for (size_t i = best + 1; i + 1 < n; ++i) {
       s.ids[i] = s.ids[i + 1];
       s.ranks[i] = s.ranks[i + 1];
-      s.merged[i] = s.merged[i + 1];
     }
     --n;
-    if (best > 0) look(best - 1);
-    if (best + 1 < n) look(best);
+    if (best > 0) s.ranks[best - 1] = merges.rank(s.ids[best - 1], s.ids[best]);
+    if (best + 1 < n) s.ranks[best] = merges.rank(s.ids[best], s.ids[best + 1]);
   }
   out.insert(out.end(), s.ids.begin(), s.ids.begin() + ptrdiff_t(n));
 }
@@ -99,18 +89,19 @@ void bpe_heap(std::string_view word, const std::array<int32_t, 256>& byte_ids, c
     s.prev[i] = i - 1;  // wraps to UINT32_MAX for the first symbol: "none"
     s.next[i] = i + 1;
   }
+  for (uint32_t i = 0; i + 1 < n; ++i) {
+    uint32_t rank = merges.byte_pair_rank(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
+    if (rank != MergeTable::kNoRank) s.heap.push_back({rank, i, s.ids[i], s.ids[i + 1]});
+  }
+  std::make_heap(s.heap.begin(), s.heap.end(), later);
   auto push = [&](uint32_t pos) {
     int32_t left = s.ids[pos], right = s.ids[s.next[pos]];
-    if (const auto* e = merges.find(left, right)) {
-      s.heap.push_back({e->rank, pos, left, right, e->merged});
+    uint32_t rank = merges.rank(left, right);
+    if (rank != MergeTable::kNoRank) {
+      s.heap.push_back({rank, pos, left, right});
       std::push_heap(s.heap.begin(), s.heap.end(), later);
     }
   };
-  for (uint32_t i = 0; i + 1 < n; ++i) {
-    MergeTable::PairMerge p = merges.byte_pair(static_cast<unsigned char>(word[i]), static_cast<unsigned char>(word[i + 1]));
-    if (p.rank != MergeTable::kNoRank) s.heap.push_back({p.rank, i, s.ids[i], s.ids[i + 1], p.merged});
-  }
-  std::make_heap(s.heap.begin(), s.heap.end(), later);
   while (!s.heap.empty()) {
     std::pop_heap(s.heap.begin(), s.heap.end(), later);
     const BpeScratch::Candidate top = s.heap.back();
@@ -118,7 +109,7 @@ void bpe_heap(std::string_view word, const std::array<int32_t, 256>& byte_ids, c
     const uint32_t pos = top.pos;
     const uint32_t right = s.next[pos];
     if (right >= n || s.ids[pos] != top.left || s.ids[right] != top.right) continue;
-    s.ids[pos] = top.merged;
+    s.ids[pos] = merges.merged(top.rank);
     s.ids[right] = -1;
     s.next[pos] = s.next[right];
     if (s.next[pos] < n) s.prev[s.next[pos]] = pos;

@@ -16,60 +16,59 @@ struct Merge {
   int32_t merged;
 };
 
-// Open-addressing map from a pair of token ids to the merge's rank and result.
+// Map from a pair of token ids to the rank of its merge. Lookups are memory-bound, so each
+// entry is one 64-bit word (left id, right id, rank) in an open-addressing table, and the
+// merge result is fetched by rank only when a merge happens.
 class MergeTable {
  public:
-  struct Entry {
-    uint64_t key;
-    uint32_t rank;
-    int32_t merged;
-  };
+  static constexpr int kIdBits = 21;
+  static constexpr int32_t kMaxIds = (int32_t(1) << kIdBits) - 1;  // all-ones marks empty slots
+  static constexpr uint32_t kMaxMerges = uint32_t(1) << 22;
+  static constexpr uint32_t kNoRank = ~uint32_t(0);
 
-  // `merges` in rank order; `byte_ids` the token of each single byte. A pair listed twice keeps
-  // its last rank, as HF's map does.
+  // `merges` in rank order, ids below kMaxIds, fewer than kMaxMerges (finish_model checks);
+  // `byte_ids` the token of each single byte. A pair listed twice keeps its last rank, as HF's
+  // map does.
   MergeTable(std::span<const Merge> merges, const std::array<int32_t, 256>& byte_ids);
   MergeTable() : MergeTable({}, {}) {}
 
-  // Merges of two single-byte tokens are also indexed densely by their bytes: every first merge
-  // of a word is one of them, and the dense table stays in cache where the hash table does not.
-  struct PairMerge {
-    uint32_t rank;  // kNoRank when the pair does not merge
-    int32_t merged;
-  };
-  static constexpr uint32_t kNoRank = ~uint32_t(0);
-  PairMerge byte_pair(unsigned char left, unsigned char right) const { return byte_pairs_[size_t(left) << 8 | right]; }
-
-  const Entry* find(int32_t left, int32_t right) const {
-    uint64_t key = pack(left, right);
-    for (size_t i = slot(key);; i = (i + 1) & mask_) {
-      const Entry& e = entries_[i];
-      if (e.key == key) return &e;
-      if (e.key == kEmpty) return nullptr;
+  uint32_t rank(int32_t left, int32_t right) const {
+    uint64_t pair = pack(left, right);
+    for (size_t i = slot(pair);; i = (i + 1) & mask_) {
+      uint64_t e = entries_[i];
+      if ((e >> kRankBits) == pair) return uint32_t(e & kRankMask);
+      if (e == kEmpty) return kNoRank;
     }
   }
+  // Merges of two single-byte tokens are also indexed densely by their bytes: every first merge
+  // of a word is one of them, and the dense table stays in cache where the hash table does not.
+  uint32_t byte_pair_rank(unsigned char left, unsigned char right) const {
+    return byte_pair_ranks_[size_t(left) << 8 | right];
+  }
+  int32_t merged(uint32_t rank) const { return merged_[rank]; }
 
  private:
+  static constexpr int kRankBits = 22;
+  static constexpr uint64_t kRankMask = (uint64_t(1) << kRankBits) - 1;
   static constexpr uint64_t kEmpty = ~uint64_t(0);
-  static uint64_t pack(int32_t left, int32_t right) {
-    return uint64_t(uint32_t(left)) << 32 | uint32_t(right);
-  }
-  size_t slot(uint64_t key) const { return size_t((key * 0x9E3779B97F4A7C15ull) >> shift_); }
+  static uint64_t pack(int32_t left, int32_t right) { return uint64_t(uint32_t(left)) << kIdBits | uint32_t(right); }
+  size_t slot(uint64_t pair) const { return size_t((pair * 0x9E3779B97F4A7C15ull) >> shift_); }
 
-  std::vector<Entry> entries_;
-  std::vector<PairMerge> byte_pairs_;
+  std::vector<uint64_t> entries_;
+  std::vector<uint32_t> byte_pair_ranks_;
+  std::vector<int32_t> merged_;  // by rank
   size_t mask_ = 0;
   unsigned shift_ = 64;
 };
 
-// Reusable buffers of the merge loop, so encoding a text allocates once.
+// Reusable buffers of the merge loops, so encoding a text allocates once.
 struct BpeScratch {
   struct Candidate {
     uint32_t rank;
     uint32_t pos;
     int32_t left, right;  // the pair when it was seen: a candidate is stale once either changed
-    int32_t merged;
   };
-  std::vector<int32_t> ids, merged;
+  std::vector<int32_t> ids;
   std::vector<uint32_t> prev, next, ranks;
   std::vector<Candidate> heap;
 };

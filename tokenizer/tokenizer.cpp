@@ -169,6 +169,8 @@ std::shared_ptr<const Tokenizer::Model> finish_model(std::unique_ptr<Tokenizer::
   auto fail = [&](const std::string& what) { throw Error("tokenizer " + label + ": " + what); };
   const int32_t vocab_count = m.vocab_count();
   if (vocab_count <= 0) fail("empty vocab");
+  if (vocab_count > MergeTable::kMaxIds) fail("vocab of " + std::to_string(vocab_count) + " ids is too large");
+  if (m.merges.size() >= MergeTable::kMaxMerges) fail(std::to_string(m.merges.size()) + " merges are too many");
   for (size_t i = 1; i < m.vocab_offsets.size(); ++i) {
     if (m.vocab_offsets[i] < m.vocab_offsets[i - 1]) fail("vocab offsets are not increasing");
   }

@@ -46,8 +46,9 @@ class Tokenizer {
   // Id of an added token by its content, or of a vocab entry by its text in the file
   // (byte-level spelling, e.g. "Ġthe").
   std::optional<int32_t> token_id(std::string_view text) const;
-  // Bytes the decoder emits for one token (for an added token: its content). Throws
-  // taihri::Error for an id that is no token.
+  // Bytes the decoder emits for one token. For an added token that is its content, except that
+  // HF's decoder maps it back through the byte-level alphabet when every character is in it
+  // (the same for plain ASCII contents). Throws taihri::Error for an id that is no token.
   std::string token_bytes(int32_t id) const;
   bool is_token(int32_t id) const;
   bool is_added(int32_t id) const;
