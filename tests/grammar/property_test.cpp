@@ -1,14 +1,16 @@
-// Property test: 10,000 random logit streams per vocabulary kind and request mode. Each stream
+// Property test: random logit streams (10,000 per vocabulary kind and request mode with
+// TAIHRI_GRAMMAR_STREAMS=10000, 2,000 by default). Each stream
 // decodes greedily under the grammar (random logits make argmax a uniform pick among the allowed
 // ids), half of them with jump-forward, half with a budget a few tokens above the shortest
 // answer; every answer must pass the independent checker of oracle.h and close within budget.
 //
 // Random logits are drawn only for the allowed ids: argmax over the masked 151,936-wide row
-// depends on nothing else. One stream in 500 draws the whole row instead and checks that
-// masking it and picking from the allowed ids agree.
+// depends on nothing else. The first steps of one stream in 250 draw the whole row instead
+// and check that masking it and picking from the allowed ids agree.
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <random>
 
 #include "oracle.h"
@@ -18,7 +20,13 @@ namespace taihri::grammar::test {
 namespace {
 
 const std::string kEnd = "<|im_end|>";
-constexpr int kStreams = 10000;
+
+// 10,000 streams per vocabulary kind and mode take about 40 s of CPU for all twelve, so the
+// default run does 2,000 and TAIHRI_GRAMMAR_STREAMS=10000 runs the full count.
+int streams() {
+  const char* env = std::getenv("TAIHRI_GRAMMAR_STREAMS");
+  return env ? std::max(1, std::atoi(env)) : 2000;
+}
 
 struct Mode {
   const char* name;
@@ -56,7 +64,14 @@ TEST_P(Property, RandomStreamsGiveValidAnswers) {
   const std::set<std::string> atomic = atomic_lexemes(v, kEnd);
   const int64_t shortest = GrammarState(g, mode.request).shortest_answer();
   std::mt19937 rng(uint32_t(1234 + 17 * int(kind) + std::get<1>(GetParam())));
-  std::normal_distribution<float> normal;
+  // Logits from a xorshift generator: uniform in [0, 1), cheap enough for whole rows.
+  uint64_t bits = 0x9e3779b97f4a7c15ull ^ rng();
+  const auto logit = [&bits] {
+    bits ^= bits << 13;
+    bits ^= bits >> 7;
+    bits ^= bits << 17;
+    return float(bits >> 40) * (1.0f / 16777216.0f);
+  };
   std::vector<float> values, row;
   Totals totals, jump_totals;
   int failures = 0;
@@ -64,11 +79,12 @@ TEST_P(Property, RandomStreamsGiveValidAnswers) {
   const auto fail = [&](const std::string& what) {
     if (failures++ == 0) first_failure = what;
   };
-  for (int stream = 0; stream < kStreams; ++stream) {
+  const int count = streams();
+  for (int stream = 0; stream < count; ++stream) {
     Request request = mode.request;
     const bool jump = stream % 2 == 0;
     const bool tight = (stream / 2) % 2 == 0;
-    const bool full_row = stream % 500 == 7;
+    const bool full_row_stream = stream % 250 == 7;
     request.max_new_tokens = tight ? shortest + int64_t(rng() % 24) : 4096;
     GrammarState state(g, request);
     std::vector<int32_t> out;
@@ -91,9 +107,9 @@ TEST_P(Property, RandomStreamsGiveValidAnswers) {
       }
       const Allowed allowed = state.allowed();
       int32_t pick;
-      if (full_row) {
+      if (full_row_stream && sampled < 8) {
         row.resize(size_t(v.logits_width));
-        for (float& x : row) x = normal(rng);
+        for (float& x : row) x = logit();
         pick = argmax_allowed(row, allowed.ids);
         mask_logits(row, allowed.ids);
         const int32_t dense = int32_t(std::max_element(row.begin(), row.end()) - row.begin());
@@ -101,7 +117,7 @@ TEST_P(Property, RandomStreamsGiveValidAnswers) {
         ++totals.full_rows;
       } else {
         values.resize(allowed.ids.size());
-        for (float& x : values) x = normal(rng);
+        for (float& x : values) x = logit();
         pick = argmax_sparse(values, allowed.ids);
       }
       state.advance(pick);
@@ -135,14 +151,14 @@ TEST_P(Property, RandomStreamsGiveValidAnswers) {
     t.forced_runs += runs;
   }
   EXPECT_EQ(failures, 0) << first_failure;
-  EXPECT_EQ(totals.streams + jump_totals.streams, kStreams);
+  EXPECT_EQ(totals.streams + jump_totals.streams, count);
   // A forward pass per sampled token; each forced run rides along with the pass before it.
   const double plain = double(totals.tokens) / double(totals.streams);
   const double passes = double(jump_totals.sampled) / double(jump_totals.streams);
   const double jump_tokens = double(jump_totals.tokens) / double(jump_totals.streams);
   std::printf("%s/%s: %d streams, %.1f tokens per answer without jump-forward, %.1f tokens and "
               "%.1f forward passes per answer with it (%.0f%% fewer passes), %lld full rows\n",
-              kind_name(kind), mode.name, kStreams, plain, jump_tokens, passes,
+              kind_name(kind), mode.name, count, plain, jump_tokens, passes,
               100.0 * (1.0 - passes / jump_tokens), (long long)totals.full_rows);
   EXPECT_LT(passes, 0.7 * jump_tokens);
 }
