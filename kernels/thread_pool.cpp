@@ -50,10 +50,18 @@ ThreadPool::~ThreadPool() {
   for (std::thread& t : workers_) t.join();
 }
 
-void ThreadPool::work_on_current_job() {
+void ThreadPool::work_on(uint32_t generation) {
   t_inside_task = true;
-  for (int64_t task; (task = next_task_.fetch_add(1, std::memory_order_relaxed)) < job_n_;) {
+  uint64_t c = claim_.load(std::memory_order_acquire);
+  for (;;) {
+    if (uint32_t(c >> 32) != generation) break;
+    const int64_t task = int64_t(c & 0xFFFFFFFFu);
+    // job_n_ is only read once the claim word proved job `generation` is still running.
+    if (task >= job_n_.load(std::memory_order_relaxed)) break;
+    if (!claim_.compare_exchange_weak(c, c + 1, std::memory_order_acq_rel)) continue;
     job_fn_(job_ctx_, task);
+    done_.fetch_add(1, std::memory_order_release);
+    c = claim_.load(std::memory_order_acquire);
   }
   t_inside_task = false;
 }
@@ -73,8 +81,7 @@ void ThreadPool::worker_loop() {
     }
     seen = now;
     if (stop_.load()) return;
-    work_on_current_job();
-    busy_workers_.fetch_sub(1, std::memory_order_acq_rel);
+    work_on(now);
   }
 }
 
@@ -84,17 +91,18 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
     for (int64_t i = 0; i < n; ++i) fn(ctx, i);
     return;
   }
+  const uint32_t generation = generation_.load(std::memory_order_relaxed) + 1;
   job_fn_ = fn;
   job_ctx_ = ctx;
-  job_n_ = n;
-  next_task_.store(0, std::memory_order_relaxed);
-  busy_workers_.store(int(workers_.size()), std::memory_order_relaxed);
-  generation_.fetch_add(1, std::memory_order_acq_rel);
+  job_n_.store(n, std::memory_order_relaxed);
+  done_.store(0, std::memory_order_relaxed);
+  claim_.store(uint64_t(generation) << 32, std::memory_order_release);
+  generation_.store(generation, std::memory_order_release);
   generation_.notify_all();
-  work_on_current_job();
-  // A worker that was descheduled (other processes on the cores) may need a time slice to
-  // finish its task: after a short spin, give the core away instead of burning it.
-  for (int spin = 0; busy_workers_.load(std::memory_order_acquire) != 0; ++spin) {
+  work_on(generation);
+  // A worker may still be inside a task it claimed: after a short spin, give the core away
+  // instead of burning it while that worker waits for a time slice.
+  for (int spin = 0; done_.load(std::memory_order_acquire) != n; ++spin) {
     if (spin < kSpinIterations) cpu_relax();
     else std::this_thread::yield();
   }

@@ -1,7 +1,8 @@
 // A small fixed thread pool for tiled kernels: parallel_for hands out task indices from one
-// atomic counter (dynamic claiming balances uneven tiles and busy cores), the calling thread
-// works too, and idle workers spin briefly before sleeping so back-to-back decode matmuls do
-// not pay a futex wake each.
+// atomic word (dynamic claiming balances uneven tiles and busy cores), the calling thread works
+// too, and idle workers spin briefly before sleeping so back-to-back decode matmuls do not pay a
+// futex wake each. A call returns when every task is done, without waiting for workers that
+// claimed none: on cores shared with other processes a descheduled worker costs nothing.
 #pragma once
 
 #include <atomic>
@@ -38,15 +39,19 @@ class ThreadPool {
   using TaskFn = void (*)(void* ctx, int64_t task);
   void run(int64_t n, TaskFn fn, void* ctx);
   void worker_loop();
-  void work_on_current_job();
+  // Claims and runs tasks of job `generation` until none is left.
+  void work_on(uint32_t generation);
 
   std::vector<std::thread> workers_;
-  // The job being run; published by bumping generation_.
+  // The job being run. Its fields stay valid while any task is unfinished, and a task can only
+  // be claimed through claim_, whose word names the job: generation (high 32 bits), next task
+  // (low 32 bits). A worker that wakes after its job ended sees another generation and claims
+  // nothing.
   TaskFn job_fn_ = nullptr;
   void* job_ctx_ = nullptr;
-  int64_t job_n_ = 0;
-  std::atomic<int64_t> next_task_{0};
-  std::atomic<int> busy_workers_{0};
+  std::atomic<int64_t> job_n_{0};
+  std::atomic<uint64_t> claim_{0};
+  std::atomic<int64_t> done_{0};
   std::atomic<uint32_t> generation_{0};
   std::atomic<bool> stop_{false};
 };
