@@ -139,8 +139,9 @@ std::vector<Lexeme> lex(std::string_view text) {
           all_name = all_name && is_name_char(ch);
         }
         if (all_digits && !piped) {
+          // Any value above 999 is invalid; stop there so long digit runs cannot overflow.
           int value = 0;
-          for (char ch : inner) value = value >= kBinOverflow ? value : value * 10 + (ch - '0');
+          for (char ch : inner) value = value > 999 ? value : value * 10 + (ch - '0');
           out.push_back({LexKind::kBin, tag, value > 999 ? kBinOverflow : value});
           i = close + 1;
           continue;
