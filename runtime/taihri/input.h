@@ -1,6 +1,9 @@
 // The image half of a TAIHRI request before the Qwen3-VL processor (spec/taihri.md §2): focal
 // unification with Pillow's Lanczos and the optional centre crop, planned by
 // plan_input_geometry (taihri/geometry.h) so the answer can be mapped back with the same numbers.
+// One request: unify_focal_and_crop → Qwen3-VL processor on .image → model text →
+// decode_text(text, .geometry, interaction_volume(config.task), requested joints) →
+// result_to_json (taihri/result_json.h).
 #pragma once
 
 #include "runtime/image.h"
