@@ -4,14 +4,16 @@
 # must pick avx2 by itself. The best path is not forced: the plain native suite already runs it.
 #
 # For time, the forced runs leave out the test areas that never call a kernel
-# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex); the Haswell run takes the same areas, running
-# each test program directly under qemu.
+# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex). qemu emulates AVX2 through helper calls, tens
+# of times slower than the host, so the Haswell run takes only the kernel tests
+# (TAIHRI_HASWELL_AREAS), which check every dispatched kernel against its generic twin.
 # Usage: scripts/test-x86-isas.sh [build-dir]   (the default is ./build; an existing build is reused)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
-EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-^(tokenizer|preprocess|model_file|convert)$}"
-HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-900}"
+EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-^(tokenizer|preprocess|model_file|convert|grammar|taihri)$}"
+HASWELL_AREAS="${TAIHRI_HASWELL_AREAS:-kernels}"
+HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-600}"
 
 phase_start=0
 phase() { phase_start=$SECONDS; echo "== test-x86-isas: $1"; }
@@ -66,15 +68,11 @@ if ! grep -qx "best isa: avx2" <<<"$haswell_report" || ! grep -q "^kernels: isa 
   echo "test-x86-isas: on Haswell the dispatcher should pick avx2" >&2
   failed+=("Haswell (dispatch)")
 fi
-programs="$(ctest --test-dir "$BUILD" -LE "$EXCLUDE" --show-only=json-v1 |
-  python3 -c 'import json, sys; print("\n".join(sorted({t["command"][0] for t in json.load(sys.stdin)["tests"] if t.get("command")})))')"
-if [ -z "$programs" ]; then
-  echo "test-x86-isas: no test program outside '$EXCLUDE'" >&2
-  failed+=("Haswell (no tests)")
-fi
-for prog in $programs; do
+for area in $HASWELL_AREAS; do
+  prog="$BUILD/bin/taihri_${area}_tests"
   echo "-- $(basename "$prog") under -cpu Haswell"
-  if ! timeout "$HASWELL_TEST_TIMEOUT" qemu-x86_64 "$prog" --gtest_brief=1 2> >(grep -v "TCG doesn't support requested feature" >&2); then
+  if ! timeout "$HASWELL_TEST_TIMEOUT" qemu-x86_64 "$prog" 2> >(grep -v "TCG doesn't support requested feature" >&2) |
+       grep -E '^\[  (PASSED|FAILED) |^\[==========\] .* ran'; then
     failed+=("Haswell $(basename "$prog")")
   fi
 done
