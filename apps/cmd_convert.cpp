@@ -1,4 +1,4 @@
-// taihri convert <hf_dir> <out.taihri> [--weights f32|bf16] [--tokenizer tokenizer.json]
+// taihri convert <hf_dir> <out.taihri> [--weights f32|bf16|q8|q4] [--tokenizer tokenizer.json]
 #include <cstdio>
 
 #include "apps/command.h"
@@ -6,6 +6,7 @@
 #include "apps/progress.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
+#include "weights_tools/storage_policy.h"
 
 #ifndef TAIHRI_DEFAULT_TOKENIZER
 #define TAIHRI_DEFAULT_TOKENIZER ""
@@ -15,7 +16,7 @@ TAIHRI_COMMAND(convert, "convert a Hugging Face Qwen3-VL folder into a .taihri m
   taihri::app::Flags flags(args, {"weights", "tokenizer"}, {"help"});
   if (flags.has("help") || flags.positionals().size() != 2) {
     std::fprintf(stderr,
-                 "usage: taihri convert <hf_dir> <out.taihri> [--weights f32|bf16] [--tokenizer tokenizer.json]\n"
+                 "usage: taihri convert <hf_dir> <out.taihri> [--weights f32|bf16|q8|q4] [--tokenizer tokenizer.json]\n"
                  "  Without --tokenizer the folder's tokenizer.json is embedded, else the stock Qwen3 one\n"
                  "  (%s).\n",
                  TAIHRI_DEFAULT_TOKENIZER);
@@ -23,9 +24,7 @@ TAIHRI_COMMAND(convert, "convert a Hugging Face Qwen3-VL folder into a .taihri m
   }
   taihri::ConvertOptions options;
   std::string weights = flags.get_or("weights", "f32");
-  if (!taihri::dtype_from_name(weights, &options.weights)) {
-    throw taihri::Error("--weights '" + weights + "' is not a known type (f32, bf16)");
-  }
+  options.weights = taihri::parse_weight_type(weights);
   options.tokenizer = flags.get_or("tokenizer", "");
   options.fallback_tokenizer = TAIHRI_DEFAULT_TOKENIZER;
   taihri::app::ProgressBar bar("converting");

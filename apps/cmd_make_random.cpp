@@ -1,4 +1,4 @@
-// taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --weights f32|bf16 --out FILE
+// taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --weights f32|bf16|q8|q4 --out FILE
 //                    [--tokenizer tokenizer.json] [--seed N]
 #include <cstdio>
 
@@ -7,6 +7,7 @@
 #include "apps/progress.h"
 #include "taihri/error.h"
 #include "weights_tools/make_random.h"
+#include "weights_tools/storage_policy.h"
 
 #ifndef TAIHRI_DEFAULT_TOKENIZER
 #define TAIHRI_DEFAULT_TOKENIZER ""
@@ -16,14 +17,14 @@ TAIHRI_COMMAND(make_random, "write a full-size model file with random weights (f
   taihri::app::Flags flags(args, {"preset", "weights", "out", "tokenizer", "seed"}, {"help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
-                 "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16]\n"
+                 "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16|q8|q4]\n"
                  "                          [--tokenizer tokenizer.json] [--seed N]\n");
     return flags.has("help") ? 0 : 2;
   }
   taihri::RandomModelOptions o;
   o.preset = flags.require("preset");
   std::string weights = flags.get_or("weights", "bf16");
-  if (!taihri::dtype_from_name(weights, &o.weights)) throw taihri::Error("--weights '" + weights + "' is not a known type");
+  o.weights = taihri::parse_weight_type(weights);
   o.tokenizer = flags.get_or("tokenizer", TAIHRI_DEFAULT_TOKENIZER);
   long long seed = flags.get_int("seed", 1);
   if (seed < 0) throw taihri::Error("--seed must not be negative");

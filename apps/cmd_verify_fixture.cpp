@@ -1,5 +1,7 @@
-// taihri verify-fixture <dir> [--tokenizer tokenizer.json]: converts the fixture's HF model in
-// memory, runs every stage from image.png on and prints one row per golden tensor. Without
+// taihri verify-fixture <dir> [--tokenizer tokenizer.json] [--weights q8|q4]: converts the
+// fixture's HF model in memory, runs every stage from image.png on and prints one row per golden
+// tensor; with --weights it converts to that quantized type and prints the logits' cosine and
+// the prompt's top-1 agreement with the golden ones instead, judged by fixed thresholds. Without
 // --tokenizer the fixture's own tokenizer.json is used, else ../../tokenizer/tokenizer.json.
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +14,7 @@
 #include "runtime/verify_fixture.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
+#include "weights_tools/storage_policy.h"
 
 namespace {
 
@@ -29,16 +32,20 @@ const taihri::app::CommandRegistrar registrar(
     run_verify_fixture);
 
 int run_verify_fixture(const std::vector<std::string>& args) {
-  taihri::app::Flags flags(args, {"tokenizer"}, {"help"});
+  taihri::app::Flags flags(args, {"tokenizer", "weights"}, {"help"});
   if (flags.has("help") || flags.positionals().size() != 1) {
     std::fprintf(stderr,
                  "usage: taihri verify-fixture <fixture-dir> [--tokenizer tokenizer.json]\n"
-                 "  exits 0 only when every stage is within the fixture's tolerance\n");
+                 "                             [--weights q8|q4]\n"
+                 "  exits 0 only when every stage is within the fixture's tolerance; with --weights\n"
+                 "  when the last logits' cosine is >= 0.999 (q8) / 0.99 (q4) and, for q8, the\n"
+                 "  prompt's top-1 token matches at >= 98%% of the positions\n");
     return flags.has("help") ? 0 : 2;
   }
   const std::string dir = flags.positionals()[0];
   taihri::ConvertOptions convert;
-  convert.weights = taihri::DType::F32;  // bf16 checkpoints upcast exactly
+  // f32 by default: bf16 checkpoints upcast exactly.
+  convert.weights = taihri::parse_weight_type(flags.get_or("weights", "f32"));
   convert.tokenizer = flags.get_or("tokenizer", "");
   // Fixtures carry no tokenizer.json; the shared one sits beside the fixtures folder.
   const std::filesystem::path shared_tokenizer =
@@ -48,6 +55,20 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   const taihri::ModelFile model = taihri::convert_hf_in_memory(dir, convert);
   taihri::VerifyOptions options;
   options.load_image = load_image;
+  if (convert.weights == taihri::DType::Q8_0 || convert.weights == taihri::DType::Q4_0) {
+    const bool q8 = convert.weights == taihri::DType::Q8_0;
+    const taihri::QuantizedAccuracy acc = taihri::quantized_accuracy(dir, model, options);
+    const double min_cosine = q8 ? 0.999 : 0.99;
+    const double min_top1 = q8 ? 0.98 : 0.0;
+    const bool cosine_ok = acc.logits_cosine >= min_cosine;
+    const bool top1_ok = acc.top1_agreement >= min_top1;
+    std::printf("weights %s: logits_last cosine %.6f (>= %.3f: %s), prompt top-1 agreement "
+                "%.1f%% of %lld positions (>= %.0f%%: %s)\n",
+                q8 ? "q8_0" : "q4_0", acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
+                100 * acc.top1_agreement, (long long)acc.positions, 100 * min_top1,
+                top1_ok ? "PASS" : "FAIL");
+    return cosine_ok && top1_ok ? 0 : 1;
+  }
   const std::vector<taihri::VerifyRow> rows = taihri::verify_fixture(dir, model, options);
   std::printf("%-32s %12s %10s  %s\n", "stage", "max_abs_err", "tolerance", "result");
   for (const taihri::VerifyRow& row : rows) {

@@ -108,6 +108,8 @@ std::unique_ptr<Session> Session::open(const std::string& model_path, const Sess
   impl->grammar = grammar::Grammar::compile(
       grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
   impl->pool = std::make_unique<kernels::ThreadPool>(options.threads);
+  impl->vision->set_thread_pool(impl->pool.get());
+  impl->text->set_thread_pool(impl->pool.get());
   impl->load_ms = ms_since(start);
   std::unique_ptr<Session> session(new Session(std::move(impl)));
   if (options.verbose) std::fprintf(stderr, "%s", session->describe().c_str());

@@ -1,5 +1,5 @@
 // Mirrors transformers' modeling_qwen3_vl.py (Qwen3VLModel.get_rope_index, Qwen3VLTextModel and
-// its submodules, Qwen3VLForConditionalGeneration.lm_head) in f32.
+// its submodules, Qwen3VLForConditionalGeneration.lm_head).
 #include "runtime/text.h"
 
 #include <algorithm>
@@ -7,6 +7,7 @@
 #include <string>
 
 #include "kernels/ops.h"
+#include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -107,11 +108,19 @@ TextSession::TextSession(const Weights& weights)
   vocab_ = c.vocab_size;
   q_dim_ = c.num_attention_heads * c.head_dim;
   kv_dim_ = c.num_key_value_heads * c.head_dim;
-  embed_tokens_ = weights_.get("model.language_model.embed_tokens.weight", {vocab_, d}).data;
-  if (weights_.find("lm_head.weight")) {
-    lm_head_ = weights_.get("lm_head.weight", {vocab_, d}).data;
+  const std::string embed_name = "model.language_model.embed_tokens.weight";
+  embed_packed_ = weights_.find_packed(embed_name);
+  if (embed_packed_) {
+    if (embed_packed_->rows() != vocab_ || embed_packed_->cols() != d) {
+      throw Error("model tensor " + embed_name + " is not packed as [vocab, hidden]");
+    }
+  } else {
+    embed_tokens_ = weights_.get(embed_name, {vocab_, d}).data;
+  }
+  if (weights_.contains("lm_head.weight")) {
+    lm_head_ = Linear::resolve(weights_, "lm_head.weight", "", vocab_, d);
   } else if (c.tie_word_embeddings) {
-    lm_head_ = embed_tokens_;
+    lm_head_ = Linear::resolve(weights_, embed_name, "", vocab_, d);
   } else {
     throw Error("lm_head.weight is missing and tie_word_embeddings is false");
   }
@@ -120,26 +129,46 @@ TextSession::TextSession(const Weights& weights)
     const std::string p = "model.language_model.layers." + std::to_string(i);
     Layer l;
     l.input_norm = weights_.get(p + ".input_layernorm.weight", {d}).data;
-    l.q_proj = weights_.get(p + ".self_attn.q_proj.weight", {q_dim_, d}).data;
-    l.k_proj = weights_.get(p + ".self_attn.k_proj.weight", {kv_dim_, d}).data;
-    l.v_proj = weights_.get(p + ".self_attn.v_proj.weight", {kv_dim_, d}).data;
-    l.o_proj = weights_.get(p + ".self_attn.o_proj.weight", {d, q_dim_}).data;
+    // Biases of q/k/v/o_proj exist only with attention_bias.
+    auto proj = [&](const std::string& name, int64_t out, int64_t in) {
+      const std::string w = p + ".self_attn." + name;
+      return Linear::resolve(weights_, w + ".weight", c.attention_bias ? w + ".bias" : "", out, in);
+    };
+    l.q_proj = proj("q_proj", q_dim_, d);
+    l.k_proj = proj("k_proj", kv_dim_, d);
+    l.v_proj = proj("v_proj", kv_dim_, d);
+    l.o_proj = proj("o_proj", d, q_dim_);
     l.q_norm = weights_.get(p + ".self_attn.q_norm.weight", {c.head_dim}).data;
     l.k_norm = weights_.get(p + ".self_attn.k_norm.weight", {c.head_dim}).data;
-    if (c.attention_bias) {
-      l.q_bias = weights_.get(p + ".self_attn.q_proj.bias", {q_dim_}).data;
-      l.k_bias = weights_.get(p + ".self_attn.k_proj.bias", {kv_dim_}).data;
-      l.v_bias = weights_.get(p + ".self_attn.v_proj.bias", {kv_dim_}).data;
-      l.o_bias = weights_.get(p + ".self_attn.o_proj.bias", {d}).data;
-    }
     l.post_norm = weights_.get(p + ".post_attention_layernorm.weight", {d}).data;
-    l.gate_proj = weights_.get(p + ".mlp.gate_proj.weight", {c.intermediate_size, d}).data;
-    l.up_proj = weights_.get(p + ".mlp.up_proj.weight", {c.intermediate_size, d}).data;
-    l.down_proj = weights_.get(p + ".mlp.down_proj.weight", {d, c.intermediate_size}).data;
+    const int64_t inter = c.intermediate_size;
+    l.gate_proj = Linear::resolve(weights_, p + ".mlp.gate_proj.weight", "", inter, d);
+    l.up_proj = Linear::resolve(weights_, p + ".mlp.up_proj.weight", "", inter, d);
+    l.down_proj = Linear::resolve(weights_, p + ".mlp.down_proj.weight", "", d, inter);
     layers_.push_back(l);
   }
   k_cache_.resize(layers_.size());
   v_cache_.resize(layers_.size());
+}
+
+uint64_t TextSession::decode_weight_bytes() const {
+  uint64_t bytes = lm_head_.weight_bytes();
+  for (const Layer& l : layers_) {
+    for (const Linear* m : {&l.q_proj, &l.k_proj, &l.v_proj, &l.o_proj, &l.gate_proj, &l.up_proj,
+                            &l.down_proj}) {
+      bytes += m->weight_bytes();
+    }
+  }
+  return bytes;
+}
+
+void TextSession::embed(int64_t id, float* out) const {
+  const int64_t d = config_.hidden_size;
+  if (embed_packed_) {
+    dequantize_packed_row(*embed_packed_, id, out);
+  } else {
+    std::copy_n(embed_tokens_ + id * d, d, out);
+  }
 }
 
 void TextSession::truncate(int64_t length) {
@@ -172,7 +201,7 @@ std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const Visi
   for (int64_t i = 0; i < n; ++i) {
     const int64_t id = ids[size_t(i)];
     if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
-    std::copy_n(embed_tokens_ + id * d, d, hidden.data() + i * d);
+    embed(id, hidden.data() + i * d);
     if (id == tokens_.image_token_id) image_rows.push_back(i);
   }
   const int64_t image_tokens = image ? image->tokens : 0;
@@ -201,23 +230,23 @@ std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const Visi
 std::vector<float> TextSession::decode_step(int64_t id) {
   const int64_t d = config_.hidden_size;
   if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
-  std::vector<float> hidden(embed_tokens_ + id * d, embed_tokens_ + (id + 1) * d);  // [1, hidden]
+  std::vector<float> hidden(static_cast<size_t>(d));  // [1, hidden]
+  embed(id, hidden.data());
   // Qwen3VLModel.forward (cached step): position = cache_position + rope_deltas on all axes.
   const int64_t pos = cache_len_ + rope_delta_;
   const std::vector<int64_t> positions = {pos, pos, pos};
   return forward(hidden, 1, positions, {}, nullptr, 1, nullptr);
 }
 
-void TextSession::attention(const Layer& layer, int64_t index, const float* normed, int64_t n,
+void TextSession::attention(const Layer& layer, int64_t index, LinearInput& normed, int64_t n,
                             const float* cos, const float* sin, float* out) {
-  const int64_t d = config_.hidden_size;
   const int64_t hd = config_.head_dim;
   const int64_t heads = config_.num_attention_heads;
   const int64_t kv_heads = config_.num_key_value_heads;
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
   std::vector<float> q(size_t(n * q_dim_));  // [n, heads * head_dim]
-  kernels::matmul_f32(normed, layer.q_proj, layer.q_bias, q.data(), n, q_dim_, d);
+  layer.q_proj.run(normed, q.data(), pool_);
   kernels::rmsnorm(q.data(), layer.q_norm, q.data(), n * heads, hd, eps);
   std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
   std::vector<float>& v_cache = v_cache_[size_t(index)];
@@ -226,8 +255,8 @@ void TextSession::attention(const Layer& layer, int64_t index, const float* norm
   v_cache.resize(size_t((past + n) * kv_dim_));
   float* k = k_cache.data() + past * kv_dim_;  // [n, kv_heads * head_dim]
   float* v = v_cache.data() + past * kv_dim_;
-  kernels::matmul_f32(normed, layer.k_proj, layer.k_bias, k, n, kv_dim_, d);
-  kernels::matmul_f32(normed, layer.v_proj, layer.v_bias, v, n, kv_dim_, d);
+  layer.k_proj.run(normed, k, pool_);
+  layer.v_proj.run(normed, v, pool_);
   kernels::rmsnorm(k, layer.k_norm, k, n * kv_heads, hd, eps);
   // apply_rotary_pos_emb.
   for (int64_t i = 0; i < n; ++i) {
@@ -242,13 +271,20 @@ void TextSession::attention(const Layer& layer, int64_t index, const float* norm
   std::vector<float> attn(size_t(n * q_dim_));  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
-  for (int64_t h = 0; h < heads; ++h) {
+  auto head = [&](int64_t h) {
     const int64_t g = h / group;
     kernels::attention_f32(q.data() + h * hd, q_dim_, k_cache.data() + g * hd,
                            v_cache.data() + g * hd, kv_dim_, attn.data() + h * hd, q_dim_, n,
                            past + n, hd, scale, true, past);
+  };
+  if (pool_) {
+    pool_->parallel_for(heads, head);
+  } else {
+    for (int64_t h = 0; h < heads; ++h) head(h);
   }
-  kernels::matmul_f32(attn.data(), layer.o_proj, layer.o_bias, out, n, d, q_dim_);
+  LinearInput attn_in;
+  attn_in.set(attn.data(), n, q_dim_);
+  layer.o_proj.run(attn_in, out, pool_);
 }
 
 std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
@@ -273,17 +309,21 @@ std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
   std::vector<float> branch(size_t(n * d));    // [n, hidden]
   std::vector<float> gate(size_t(n * inter));  // [n, intermediate]
   std::vector<float> up(size_t(n * inter));    // [n, intermediate]
+  LinearInput normed_in, inner_in;
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
     kernels::rmsnorm(hidden.data(), layer.input_norm, normed.data(), n, d, eps);
-    attention(layer, int64_t(l), normed.data(), n, cos.data(), sin.data(), branch.data());
+    normed_in.set(normed.data(), n, d);
+    attention(layer, int64_t(l), normed_in, n, cos.data(), sin.data(), branch.data());
     kernels::add_inplace(hidden.data(), branch.data(), n * d);
     kernels::rmsnorm(hidden.data(), layer.post_norm, normed.data(), n, d, eps);
-    kernels::matmul_f32(normed.data(), layer.gate_proj, nullptr, gate.data(), n, inter, d);
-    kernels::matmul_f32(normed.data(), layer.up_proj, nullptr, up.data(), n, inter, d);
+    normed_in.set(normed.data(), n, d);
+    layer.gate_proj.run(normed_in, gate.data(), pool_);
+    layer.up_proj.run(normed_in, up.data(), pool_);
     kernels::silu_mul(gate.data(), up.data(), gate.data(), n * inter);
-    kernels::matmul_f32(gate.data(), layer.down_proj, nullptr, branch.data(), n, d, inter);
+    inner_in.set(gate.data(), n, inter);
+    layer.down_proj.run(inner_in, branch.data(), pool_);
     kernels::add_inplace(hidden.data(), branch.data(), n * d);
     if (trace) trace->layer_out.push_back(hidden);
     // Qwen3VLTextModel._deepstack_process: feature l added at the image positions after layer l.
@@ -302,8 +342,9 @@ std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
                    eps);
   if (trace) trace->final_hidden = normed;
   std::vector<float> logits(size_t(logit_rows * vocab_));  // [logit_rows, vocab]
-  kernels::matmul_f32(normed.data() + (n - logit_rows) * d, lm_head_, nullptr, logits.data(),
-                      logit_rows, vocab_, d);
+  LinearInput head_in;
+  head_in.set(normed.data() + (n - logit_rows) * d, logit_rows, d);
+  lm_head_.run(head_in, logits.data(), pool_);
   return logits;
 }
 

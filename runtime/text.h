@@ -1,4 +1,5 @@
-// The Qwen3-VL text decoder (Qwen3VLTextModel + lm_head), f32 reference path with a KV cache:
+// The Qwen3-VL text decoder (Qwen3VLTextModel + lm_head) with an f32 KV cache; Linear layers run
+// on the f32 reference path or the packed kernels, whichever the file stores (runtime/linear.h):
 // prefill runs a prompt (with image features scattered at the <|image_pad|> positions and the
 // DeepStack features added after the first layers), decode_step runs one token.
 #pragma once
@@ -7,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "runtime/linear.h"
 #include "runtime/model_config.h"
 #include "runtime/vision.h"
 #include "runtime/weights.h"
@@ -64,27 +66,26 @@ class TextSession {
   int64_t cache_len() const { return cache_len_; }
   int64_t rope_delta() const { return rope_delta_; }
   int64_t vocab_size() const { return vocab_; }
+  // Threads for the packed matmuls and attention (null: the calling thread).
+  void set_thread_pool(kernels::ThreadPool* pool) { pool_ = pool; }
+  // Bytes of weights one decode step reads (every matrix once, plus one embedding row).
+  uint64_t decode_weight_bytes() const;
   // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
   void truncate(int64_t length);
 
  private:
   struct Layer {
     const float* input_norm = nullptr;  // [hidden]
-    const float* q_proj = nullptr;      // [heads * head_dim, hidden]
-    const float* k_proj = nullptr;      // [kv_heads * head_dim, hidden]
-    const float* v_proj = nullptr;      // [kv_heads * head_dim, hidden]
-    const float* o_proj = nullptr;      // [hidden, heads * head_dim]
-    // Biases of q/k/v/o_proj, present only with attention_bias (null otherwise).
-    const float* q_bias = nullptr;
-    const float* k_bias = nullptr;
-    const float* v_bias = nullptr;
-    const float* o_bias = nullptr;
-    const float* q_norm = nullptr;     // [head_dim]
-    const float* k_norm = nullptr;     // [head_dim]
-    const float* post_norm = nullptr;  // [hidden]
-    const float* gate_proj = nullptr;  // [intermediate, hidden]
-    const float* up_proj = nullptr;    // [intermediate, hidden]
-    const float* down_proj = nullptr;  // [hidden, intermediate]
+    Linear q_proj;                      // [heads * head_dim, hidden]
+    Linear k_proj;                      // [kv_heads * head_dim, hidden]
+    Linear v_proj;                      // [kv_heads * head_dim, hidden]
+    Linear o_proj;                      // [hidden, heads * head_dim]
+    const float* q_norm = nullptr;      // [head_dim]
+    const float* k_norm = nullptr;      // [head_dim]
+    const float* post_norm = nullptr;   // [hidden]
+    Linear gate_proj;                   // [intermediate, hidden]
+    Linear up_proj;                     // [intermediate, hidden]
+    Linear down_proj;                   // [hidden, intermediate]
   };
 
   // Runs n tokens whose embeddings are in `hidden` ([n, hidden], overwritten) at positions
@@ -93,8 +94,9 @@ class TextSession {
                              std::span<const int64_t> positions,
                              const std::vector<int64_t>& image_rows, const VisionFeatures* image,
                              int64_t logit_rows, TextTrace* trace);
-  void attention(const Layer& layer, int64_t index, const float* normed, int64_t n,
+  void attention(const Layer& layer, int64_t index, LinearInput& normed, int64_t n,
                  const float* cos, const float* sin, float* out);
+  void embed(int64_t id, float* out) const;
 
   const Weights& weights_;
   TextConfig config_;
@@ -102,8 +104,11 @@ class TextSession {
   int64_t vocab_ = 0;
   int64_t q_dim_ = 0;                    // heads * head_dim
   int64_t kv_dim_ = 0;                   // kv_heads * head_dim
-  const float* embed_tokens_ = nullptr;  // [vocab, hidden]
-  const float* lm_head_ = nullptr;       // [vocab, hidden]; embed_tokens when tied
+  kernels::ThreadPool* pool_ = nullptr;
+  // [vocab, hidden]: plain f32 rows, or a packed matrix whose rows are dequantized per token.
+  const float* embed_tokens_ = nullptr;
+  const kernels::PackedWeight* embed_packed_ = nullptr;
+  Linear lm_head_;                       // [vocab, hidden]; embed_tokens when tied
   const float* final_norm_ = nullptr;    // [hidden]
   std::vector<Layer> layers_;
   // KV cache per layer: [cache_len, kv_heads * head_dim], k after q/k-norm and rotation.

@@ -487,4 +487,61 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
   return check.finish();
 }
 
+QuantizedAccuracy quantized_accuracy(const std::string& dir, const ModelFile& model,
+                                     const VerifyOptions& options) {
+  if (!fs::is_directory(dir)) throw Error("fixture folder " + dir + " does not exist");
+  if (!options.load_image) throw Error("quantized_accuracy needs an image loader");
+  const nlohmann::json manifest = read_manifest(dir);
+  const ModelConfig& config = model.config();
+  const Weights weights(model);
+  const PixelValues pixels = preprocess_image(
+      options.load_image((fs::path(dir) / "image.png").string()), config.preprocess);
+  const VisionEncoder encoder(weights);
+  const PatchGrid grid{pixels.grid_t, pixels.grid_h, pixels.grid_w};
+  const VisionFeatures image = encoder.encode(pixels.data.data(), pixels.num_patches, {&grid, 1});
+  const std::vector<int64_t> golden_ids =
+      read_npy((fs::path(dir) / "input_ids.npy").string()).to_int64();
+  const tok::Tokenizer tokenizer = load_tokenizer(model, options.tokenizer);
+  const std::vector<int64_t> ids = chat_prompt_ids(
+      fixture_prompt_text(manifest, golden_ids, tokenizer, config.tokens.image_token_id), tokenizer,
+      int32_t(image.tokens));
+  const RopeIndex rope = get_rope_index(ids, {&grid, 1}, config.vision.spatial_merge_size,
+                                        config.tokens.image_token_id);
+  const int64_t length = int64_t(ids.size());
+  TextSession session(weights);
+  const int64_t vocab = session.vocab_size();
+  const std::vector<float> logits = session.prefill(ids, &image, rope, length);
+
+  const std::vector<float> golden_last =
+      read_npy((fs::path(dir) / "logits_last.npy").string()).to_float32();
+  if (int64_t(golden_last.size()) != vocab) {
+    throw Error("logits_last.npy has " + std::to_string(golden_last.size()) +
+                " values, the model's vocabulary is " + std::to_string(vocab));
+  }
+  const float* last = logits.data() + (length - 1) * vocab;
+  double dot = 0, a2 = 0, b2 = 0;
+  for (int64_t v = 0; v < vocab; ++v) {
+    dot += double(last[v]) * golden_last[size_t(v)];
+    a2 += double(last[v]) * last[v];
+    b2 += double(golden_last[size_t(v)]) * golden_last[size_t(v)];
+  }
+  QuantizedAccuracy result;
+  result.logits_cosine = a2 > 0 && b2 > 0 ? dot / std::sqrt(a2 * b2) : 0;
+
+  const NpyArray top = read_npy((fs::path(dir) / "prompt_top20_ids.npy").string());
+  if (top.shape.size() != 2 || top.shape[0] != length) {
+    throw Error("prompt_top20_ids.npy is not [" + std::to_string(length) + ", k]");
+  }
+  const std::vector<int64_t> top_ids = top.to_int64();
+  int64_t agree = 0;
+  for (int64_t i = 0; i < length; ++i) {
+    const float* row = logits.data() + i * vocab;
+    const int64_t argmax = int64_t(std::max_element(row, row + vocab) - row);
+    agree += argmax == top_ids[size_t(i * top.shape[1])];
+  }
+  result.positions = length;
+  result.top1_agreement = double(agree) / double(length);
+  return result;
+}
+
 }  // namespace taihri

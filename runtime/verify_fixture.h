@@ -36,4 +36,15 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
 
 bool all_pass(const std::vector<VerifyRow>& rows);
 
+// Accuracy of a quantized model on the fixture's prompt (image.png and its prompt, one prefill).
+struct QuantizedAccuracy {
+  double logits_cosine = 0;  // last-position logits against logits_last.npy
+  double top1_agreement = 0;  // share of prompt positions whose argmax is prompt_top20_ids[:, 0]
+  int64_t positions = 0;
+};
+
+// Same inputs as verify_fixture; `model` is the fixture converted with quantized weights.
+QuantizedAccuracy quantized_accuracy(const std::string& dir, const ModelFile& model,
+                                     const VerifyOptions& options);
+
 }  // namespace taihri

@@ -1,4 +1,4 @@
-// Mirrors transformers' modeling_qwen3_vl.py (Qwen3VLVisionModel and its submodules) in f32.
+// Mirrors transformers' modeling_qwen3_vl.py (Qwen3VLVisionModel and its submodules).
 #include "runtime/vision.h"
 
 #include <algorithm>
@@ -6,6 +6,7 @@
 #include <string>
 
 #include "kernels/ops.h"
+#include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -97,14 +98,9 @@ std::vector<float> vision_rotary_angles(const PatchGrid& grid, int64_t head_dim,
   return angles;
 }
 
-VisionEncoder::Linear VisionEncoder::linear(const std::string& prefix, int64_t out,
+Linear VisionEncoder::linear(const std::string& prefix, int64_t out,
                                             int64_t in) const {
-  Linear l;
-  l.weight = weights_.get(prefix + ".weight", {out, in}).data;
-  l.bias = weights_.get(prefix + ".bias", {out}).data;
-  l.out = out;
-  l.in = in;
-  return l;
+  return Linear::resolve(weights_, prefix + ".weight", prefix + ".bias", out, in);
 }
 
 VisionEncoder::Norm VisionEncoder::norm(const std::string& prefix, int64_t dim) const {
@@ -144,12 +140,8 @@ VisionEncoder::VisionEncoder(const Weights& weights)
     throw Error("unsupported vision hidden_act '" + c.hidden_act + "'");
   }
   patch_dim_ = c.in_channels * c.temporal_patch_size * c.patch_size * c.patch_size;
-  const F32Tensor& pe = weights_.get(
-      "model.visual.patch_embed.proj.weight",
-      {c.hidden_size, c.in_channels, c.temporal_patch_size, c.patch_size, c.patch_size});
-  patch_embed_ =
-      Linear{pe.data, weights_.get("model.visual.patch_embed.proj.bias", {c.hidden_size}).data,
-             c.hidden_size, patch_dim_};
+  patch_embed_ = Linear::resolve(weights_, "model.visual.patch_embed.proj.weight",
+                                 "model.visual.patch_embed.proj.bias", c.hidden_size, patch_dim_);
   pos_side_ = int64_t(std::lround(std::sqrt(double(c.num_position_embeddings))));
   if (pos_side_ * pos_side_ != c.num_position_embeddings) {
     throw Error("num_position_embeddings " + std::to_string(c.num_position_embeddings) +
@@ -181,8 +173,11 @@ VisionEncoder::VisionEncoder(const Weights& weights)
   }
 }
 
-void VisionEncoder::run_linear(const Linear& l, const float* x, float* y, int64_t rows) const {
-  kernels::matmul_f32(x, l.weight, l.bias, y, rows, l.out, l.in);
+void VisionEncoder::run_linear(const Linear& l, const float* x, float* y, int64_t rows,
+                               kernels::Activation act) const {
+  LinearInput input;
+  input.set(x, rows, l.in());
+  l.run(input, y, pool_, act);
 }
 
 void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
@@ -214,11 +209,16 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   for (const PatchGrid& g : grids) {
     for (int64_t f = 0; f < g.t; ++f) {
       const int64_t len = g.h * g.w;
-      for (int64_t h = 0; h < heads; ++h) {
+      auto head = [&](int64_t h) {
         const float* q = qkv.data() + start * 3 * dim + h * head_dim_;
         kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim,
                                attn.data() + start * dim + h * head_dim_, dim, len, len, head_dim_,
                                scale, false, 0);
+      };
+      if (pool_) {
+        pool_->parallel_for(heads, head);
+      } else {
+        for (int64_t h = 0; h < heads; ++h) head(h);
       }
       start += len;
     }
@@ -229,12 +229,8 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   // Qwen3VLVisionMLP: linear_fc2(act(linear_fc1(x))).
   kernels::layernorm(hidden.data(), b.norm2.weight, b.norm2.bias, normed.data(), rows, dim, eps);
   std::vector<float> inner(size_t(rows * config_.intermediate_size));  // [rows, intermediate]
-  run_linear(b.fc1, normed.data(), inner.data(), rows);
-  if (tanh_gelu_) {
-    kernels::gelu_tanh(inner.data(), int64_t(inner.size()));
-  } else {
-    kernels::gelu_erf(inner.data(), int64_t(inner.size()));
-  }
+  run_linear(b.fc1, normed.data(), inner.data(), rows,
+             tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf);
   run_linear(b.fc2, inner.data(), projected.data(), rows);
   kernels::add_inplace(hidden.data(), projected.data(), rows * dim);
 }
@@ -244,7 +240,7 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
   // Qwen3VLVisionPatchMerger: LayerNorm before (merger) or after (deepstack) the view of each
   // 2×2 block of patches as one row, then linear_fc2(GELU(linear_fc1(x))) with exact erf GELU.
   const int64_t dim = config_.hidden_size;
-  const int64_t merged = m.fc1.in;
+  const int64_t merged = m.fc1.in();
   const int64_t tokens = rows * dim / merged;
   const float eps = float(config_.layer_norm_eps);
   std::vector<float> normed(hidden.size());  // [tokens, merged] == [rows, dim]
@@ -255,9 +251,8 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
     kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed.data(), rows, dim, eps);
   }
   std::vector<float> inner(size_t(tokens * merged));  // [tokens, merged]
-  run_linear(m.fc1, normed.data(), inner.data(), tokens);
-  kernels::gelu_erf(inner.data(), int64_t(inner.size()));
-  std::vector<float> out(size_t(tokens * m.fc2.out));  // [tokens, out_hidden]
+  run_linear(m.fc1, normed.data(), inner.data(), tokens, kernels::Activation::GeluErf);
+  std::vector<float> out(size_t(tokens * m.fc2.out()));  // [tokens, out_hidden]
   run_linear(m.fc2, inner.data(), out.data(), tokens);
   return out;
 }

@@ -1,11 +1,13 @@
-// The Qwen3-VL vision encoder (Qwen3VLVisionModel), f32 reference path: pixel_values and the
-// patch grid of each image in, merged image embeddings and the DeepStack features out.
+// The Qwen3-VL vision encoder (Qwen3VLVisionModel): pixel_values and the patch grid of each image
+// in, merged image embeddings and the DeepStack features out. Linear layers run on the f32
+// reference path or the packed kernels, whichever the model file stores (runtime/linear.h).
 #pragma once
 
 #include <cstdint>
 #include <span>
 #include <vector>
 
+#include "runtime/linear.h"
 #include "runtime/model_config.h"
 #include "runtime/weights.h"
 
@@ -58,14 +60,10 @@ class VisionEncoder {
                         VisionTrace* trace = nullptr) const;
 
   int64_t patch_dim() const { return patch_dim_; }
+  // Threads for the packed matmuls (null: the calling thread); the pool must outlive its use.
+  void set_thread_pool(kernels::ThreadPool* pool) { pool_ = pool; }
 
  private:
-  struct Linear {
-    const float* weight = nullptr;  // [out, in]
-    const float* bias = nullptr;    // [out]
-    int64_t out = 0;
-    int64_t in = 0;
-  };
   struct Norm {
     const float* weight = nullptr;
     const float* bias = nullptr;
@@ -83,7 +81,8 @@ class VisionEncoder {
   Linear linear(const std::string& prefix, int64_t out, int64_t in) const;
   Norm norm(const std::string& prefix, int64_t dim) const;
   Merger merger(const std::string& prefix, bool postshuffle_norm) const;
-  void run_linear(const Linear& l, const float* x, float* y, int64_t rows) const;
+  void run_linear(const Linear& l, const float* x, float* y, int64_t rows,
+                  kernels::Activation act = kernels::Activation::None) const;
   void run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
                  std::span<const PatchGrid> grids, const std::vector<float>& cos,
                  const std::vector<float>& sin) const;
@@ -91,6 +90,7 @@ class VisionEncoder {
                                 int64_t rows) const;
 
   const Weights& weights_;
+  kernels::ThreadPool* pool_ = nullptr;
   VisionConfig config_;
   int64_t patch_dim_ = 0;
   int64_t head_dim_ = 0;

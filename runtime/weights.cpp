@@ -22,12 +22,35 @@ std::string shape_string(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
+namespace {
+
+kernels::PackedWeight packed_view(const ModelFile& file, const TensorInfo& info) {
+  kernels::WeightFormat format;
+  switch (info.dtype) {
+    case DType::F32: format = kernels::WeightFormat::F32; break;
+    case DType::BF16: format = kernels::WeightFormat::BF16; break;
+    case DType::Q8_0: format = kernels::WeightFormat::Q8_0; break;
+    case DType::Q4_0: format = kernels::WeightFormat::Q4_0; break;
+    default:
+      throw Error("tensor " + info.name + " is packed as " + dtype_name(info.dtype) +
+                  ", which no matmul kernel reads");
+  }
+  if (info.shape.empty()) throw Error("packed tensor " + info.name + " has no shape");
+  const int64_t rows = info.shape[0];
+  return kernels::PackedWeight::view(format, rows, rows ? info.numel() / rows : 0,
+                                     file.data(info), info.size);
+}
+
+}  // namespace
+
 Weights::Weights(const ModelFile& file) : config_(file.config()) {
   for (const TensorInfo& info : file.tensors()) {
-    if (info.layout != 0) {
-      throw Error("tensor " + info.name +
-                  " uses a packed layout; the f32 reference path reads only "
-                  "plain f32/bf16/f16 tensors");
+    if (info.layout == kernels::kLayoutRows16) {
+      packed_.emplace(info.name, packed_view(file, info));
+      continue;
+    }
+    if (info.layout != kernels::kLayoutRowMajor) {
+      throw Error("tensor " + info.name + " uses unknown layout " + std::to_string(info.layout));
     }
     F32Tensor tensor;
     tensor.shape = info.shape;
@@ -63,8 +86,17 @@ const F32Tensor* Weights::find(std::string_view name) const {
   return it == tensors_.end() ? nullptr : &it->second;
 }
 
+const kernels::PackedWeight* Weights::find_packed(std::string_view name) const {
+  auto it = packed_.find(std::string(name));
+  return it == packed_.end() ? nullptr : &it->second;
+}
+
 const F32Tensor& Weights::get(std::string_view name) const {
   const F32Tensor* t = find(name);
+  if (!t && find_packed(name)) {
+    throw Error("model tensor " + std::string(name) +
+                " is a packed matrix where the runtime needs plain values");
+  }
   if (!t) throw Error("model tensor " + std::string(name) + " is missing");
   return *t;
 }

@@ -6,6 +6,7 @@
 #include <map>
 #include <set>
 
+#include "kernels/matmul.h"
 #include "kernels/ops.h"
 #include "runtime/model_layout.h"
 #include "taihri/error.h"
@@ -13,6 +14,7 @@
 #include "weights_tools/hf_config.h"
 #include "weights_tools/model_writer.h"
 #include "weights_tools/safetensors.h"
+#include "weights_tools/storage_policy.h"
 
 namespace taihri {
 
@@ -26,9 +28,15 @@ std::string normalize_tensor_name(const std::string& name) {
 
 namespace {
 
-bool stored_in_weight_dtype(TensorRole role) {
-  return role == TensorRole::kLinear || role == TensorRole::kEmbedding || role == TensorRole::kLmHead ||
-         role == TensorRole::kPatchEmbed || role == TensorRole::kPosEmbed;
+kernels::WeightFormat weight_format(DType dtype) {
+  switch (dtype) {
+    case DType::F32: return kernels::WeightFormat::F32;
+    case DType::BF16: return kernels::WeightFormat::BF16;
+    case DType::Q8_0: return kernels::WeightFormat::Q8_0;
+    case DType::Q4_0: return kernels::WeightFormat::Q4_0;
+    default: break;
+  }
+  throw Error(std::string("no packed format for ") + dtype_name(dtype));
 }
 
 // Converts one checkpoint tensor to `target` (F32 or BF16). bf16 -> f32 and f16 -> f32 are exact;
@@ -81,9 +89,7 @@ std::string shape_text(const std::vector<int64_t>& s) {
 ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& options, ModelWriter& writer) {
   namespace fs = std::filesystem;
   auto start = std::chrono::steady_clock::now();
-  if (options.weights != DType::F32 && options.weights != DType::BF16) {
-    throw Error(std::string("--weights ") + dtype_name(options.weights) + " is not supported by convert");
-  }
+  storage_for(TensorRole::kLinear, options.weights);  // rejects unsupported types up front
   if (!fs::is_directory(hf_dir)) throw Error("'" + hf_dir + "' is not a folder");
   ConvertSummary summary;
   ModelConfig config = read_hf_config(hf_dir);
@@ -153,10 +159,21 @@ ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& opt
   for (size_t i = 0; i < specs.size(); ++i) {
     const TensorSpec& s = specs[i];
     const StTensor& t = *by_name.at(s.name);
-    DType target = stored_in_weight_dtype(s.role) ? options.weights : DType::F32;
-    std::vector<uint8_t> bytes = convert_tensor(t, target);
-    writer.add_tensor(s.name, target, s.shape, bytes);
-    summary.bytes += bytes.size();
+    const TensorStorage storage = storage_for(s.role, options.weights);
+    if (storage.packed()) {
+      std::vector<uint8_t> values = convert_tensor(t, DType::F32);
+      const int64_t rows = s.shape[0];
+      const int64_t cols = rows ? int64_t(values.size() / sizeof(float)) / rows : 0;
+      const kernels::PackedWeight packed = kernels::PackedWeight::quantize(
+          weight_format(storage.dtype), reinterpret_cast<const float*>(values.data()), rows, cols);
+      writer.add_tensor(s.name, storage.dtype, s.shape, {packed.data(), size_t(packed.bytes())},
+                        storage.layout, storage.layout_param);
+      summary.bytes += packed.bytes();
+    } else {
+      std::vector<uint8_t> bytes = convert_tensor(t, storage.dtype);
+      writer.add_tensor(s.name, storage.dtype, s.shape, bytes);
+      summary.bytes += bytes.size();
+    }
     if (options.progress) options.progress(i + 1, specs.size());
   }
   summary.tensors = specs.size();

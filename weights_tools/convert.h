@@ -13,7 +13,9 @@
 namespace taihri {
 
 struct ConvertOptions {
-  DType weights = DType::F32;  // storage type of matrices: F32 or BF16 (quantized types later)
+  // Storage type of matrices: F32, BF16, Q8_0 or Q4_0 (per-tensor policy:
+  // weights_tools/storage_policy.h).
+  DType weights = DType::F32;
   // tokenizer.json to embed; empty: the folder's own, else `fallback_tokenizer`.
   std::string tokenizer;
   std::string fallback_tokenizer;

@@ -5,12 +5,14 @@
 #include <cstring>
 #include <vector>
 
+#include "kernels/matmul.h"
 #include "kernels/ops.h"
 #include "runtime/model_layout.h"
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
 #include "weights_tools/model_writer.h"
 #include "weights_tools/presets.h"
+#include "weights_tools/storage_policy.h"
 
 namespace taihri {
 namespace {
@@ -57,18 +59,31 @@ Scale scale_for(const TensorSpec& s) {
   return {0.0f, 0.02f};
 }
 
-bool stored_in_weight_dtype(TensorRole role) {
-  return role == TensorRole::kLinear || role == TensorRole::kEmbedding || role == TensorRole::kLmHead ||
-         role == TensorRole::kPatchEmbed || role == TensorRole::kPosEmbed;
+kernels::WeightFormat weight_format(DType dtype) {
+  return dtype == DType::Q8_0 ? kernels::WeightFormat::Q8_0 : kernels::WeightFormat::Q4_0;
+}
+
+// A packed matrix, one group of 16 rows at a time: the rows16 groups are contiguous, so
+// quantizing and packing each group alone writes the same bytes as packing the whole matrix.
+void write_packed_random(ModelWriter& writer, const TensorSpec& s, DType dtype, Scale sc, Rng& rng) {
+  const int64_t rows = s.shape[0];
+  int64_t cols = 1;
+  for (size_t i = 1; i < s.shape.size(); ++i) cols *= s.shape[i];
+  std::vector<float> values(size_t(kernels::kGroupRows * cols));
+  for (int64_t r0 = 0; r0 < rows; r0 += kernels::kGroupRows) {
+    const int64_t m = std::min(kernels::kGroupRows, rows - r0);
+    for (int64_t k = 0; k < m * cols; ++k) values[size_t(k)] = sc.mean + sc.std * rng.normal();
+    const kernels::PackedWeight group =
+        kernels::PackedWeight::quantize(weight_format(dtype), values.data(), m, cols);
+    writer.write_tensor_bytes({group.data(), size_t(group.bytes())});
+  }
 }
 
 }  // namespace
 
 RandomModelSummary make_random_model(const std::string& out_path, const RandomModelOptions& options) {
   auto start = std::chrono::steady_clock::now();
-  if (options.weights != DType::F32 && options.weights != DType::BF16) {
-    throw Error(std::string("make-random: --weights ") + dtype_name(options.weights) + " is not supported");
-  }
+  storage_for(TensorRole::kLinear, options.weights);  // rejects unsupported types up front
   ModelConfig config = preset_config(options.preset);
   if (options.tokenizer.empty()) throw Error("make-random needs a tokenizer.json");
   tok::Tokenizer tokenizer = tok::Tokenizer::from_json_file(options.tokenizer);
@@ -85,11 +100,19 @@ RandomModelSummary make_random_model(const std::string& out_path, const RandomMo
   std::vector<uint8_t> piece;
   for (size_t i = 0; i < specs.size(); ++i) {
     const TensorSpec& s = specs[i];
-    DType dtype = stored_in_weight_dtype(s.role) ? options.weights : DType::F32;
+    const TensorStorage storage = storage_for(s.role, options.weights);
+    const DType dtype = storage.dtype;
     Scale sc = scale_for(s);
     int64_t n = 1;
     for (int64_t d : s.shape) n *= d;
-    writer.begin_tensor(s.name, dtype, s.shape);
+    writer.begin_tensor(s.name, dtype, s.shape, storage.layout, storage.layout_param);
+    if (storage.packed()) {
+      write_packed_random(writer, s, dtype, sc, rng);
+      writer.end_tensor();
+      summary.bytes += tensor_expected_bytes(dtype, storage.layout, storage.layout_param, s.shape);
+      if (options.progress) options.progress(i + 1, specs.size());
+      continue;
+    }
     size_t esize = dtype_element_size(dtype);
     for (int64_t done = 0; done < n; done += kChunk) {
       int64_t m = std::min(kChunk, n - done);

@@ -1,0 +1,131 @@
+#include "runtime/linear.h"
+
+#include <cstring>
+
+#include "kernels/ops.h"
+#include "taihri/error.h"
+
+namespace taihri {
+
+void LinearInput::set(const float* x, int64_t rows, int64_t cols) {
+  x_ = x;
+  rows_ = rows;
+  cols_ = cols;
+  quantized_ = false;
+}
+
+const kernels::QuantizedActivations& LinearInput::quantized() {
+  if (!quantized_) {
+    q_.quantize(x_, rows_, cols_);
+    quantized_ = true;
+  }
+  return q_;
+}
+
+Linear Linear::resolve(const Weights& weights, const std::string& weight_name,
+                       const std::string& bias_name, int64_t out, int64_t in) {
+  Linear l;
+  l.out_ = out;
+  l.in_ = in;
+  if (const kernels::PackedWeight* p = weights.find_packed(weight_name)) {
+    if (p->rows() != out || p->cols() != in) {
+      throw Error("model tensor " + weight_name + " is packed as [" + std::to_string(p->rows()) +
+                  ", " + std::to_string(p->cols()) + "], expected [" + std::to_string(out) + ", " +
+                  std::to_string(in) + "]");
+    }
+    l.packed_ = *p;
+  } else {
+    const F32Tensor& t = weights.get(weight_name);
+    if (t.rows() != out || t.cols() != in) {
+      throw Error("model tensor " + weight_name + " has shape " + shape_string(t.shape) +
+                  ", expected [" + std::to_string(out) + ", " + std::to_string(in) + "]");
+    }
+    l.f32_ = t.data;
+  }
+  if (!bias_name.empty()) l.bias_ = weights.get(bias_name, {out}).data;
+  return l;
+}
+
+void Linear::run(LinearInput& x, float* y, kernels::ThreadPool* pool,
+                 kernels::Activation act) const {
+  if (x.cols() != in_) {
+    throw Error("linear layer reads " + std::to_string(in_) + " columns, its input has " +
+                std::to_string(x.cols()));
+  }
+  if (!packed()) {
+    kernels::matmul_f32(x.data(), f32_, bias_, y, x.rows(), out_, in_);
+    const int64_t n = x.rows() * out_;
+    switch (act) {
+      case kernels::Activation::None: break;
+      case kernels::Activation::GeluTanh: kernels::gelu_tanh(y, n); break;
+      case kernels::Activation::GeluErf: kernels::gelu_erf(y, n); break;
+      case kernels::Activation::Silu: kernels::silu(y, n); break;
+      case kernels::Activation::SiluMul:
+        throw Error("the reference linear path has no fused SiLU-mul");
+    }
+    return;
+  }
+  const kernels::Epilogue epilogue{bias_, act, nullptr};
+  const kernels::WeightFormat f = packed_.format();
+  if (f == kernels::WeightFormat::Q8_0 || f == kernels::WeightFormat::Q4_0) {
+    kernels::matmul(x.quantized(), packed_, y, epilogue, pool);
+  } else {
+    kernels::matmul(x.data(), x.rows(), in_, packed_, y, epilogue, pool);
+  }
+}
+
+uint64_t Linear::weight_bytes() const {
+  return packed() ? packed_.bytes() : uint64_t(out_) * uint64_t(in_) * sizeof(float);
+}
+
+void dequantize_packed_row(const kernels::PackedWeight& w, int64_t row, float* out) {
+  using kernels::kGroupRows;
+  using kernels::kQBlock;
+  if (row < 0 || row >= w.rows()) throw Error("packed row " + std::to_string(row) + " is out of range");
+  const int64_t K = w.cols();
+  const int64_t r = row % kGroupRows;
+  const uint8_t* grp = w.group(row / kGroupRows);
+  // Byte positions follow the rows16 layout of kernels/formats.h.
+  switch (w.format()) {
+    case kernels::WeightFormat::F32:
+      for (int64_t k = 0; k < K; ++k) {
+        std::memcpy(out + k, grp + (k * kGroupRows + r) * 4, 4);
+      }
+      break;
+    case kernels::WeightFormat::BF16:
+      for (int64_t k = 0; k < K; ++k) {
+        uint16_t h;
+        std::memcpy(&h, grp + ((k / 2) * kGroupRows * 2 + r * 2 + k % 2) * 2, 2);
+        out[k] = kernels::bf16_to_f32(h);
+      }
+      break;
+    case kernels::WeightFormat::Q8_0:
+      for (int64_t b = 0; b < kernels::q_blocks(K); ++b) {
+        const uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock);
+        uint16_t h;
+        std::memcpy(&h, blk + r * 2, 2);
+        const float d = kernels::f16_to_f32(h);
+        for (int64_t i = 0; i < kQBlock && b * kQBlock + i < K; ++i) {
+          const uint8_t q = blk[kGroupRows * 2 + (i / 4) * 64 + r * 4 + i % 4];
+          out[b * kQBlock + i] = float(int(q) - 128) * d;
+        }
+      }
+      break;
+    case kernels::WeightFormat::Q4_0:
+      for (int64_t b = 0; b < kernels::q_blocks(K); ++b) {
+        const uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
+        uint16_t h;
+        std::memcpy(&h, blk + r * 2, 2);
+        const float d = kernels::f16_to_f32(h);
+        for (int64_t j = 0; j < 16; ++j) {
+          const uint8_t byte = blk[kGroupRows * 2 + (j / 4) * 64 + r * 4 + j % 4];
+          const int64_t k_lo = b * kQBlock + j, k_hi = k_lo + 16;
+          if (k_lo < K) out[k_lo] = float(int(byte & 0xF) - 8) * d;
+          if (k_hi < K) out[k_hi] = float(int(byte >> 4) - 8) * d;
+        }
+      }
+      break;
+  }
+}
+
+}  // namespace taihri

@@ -1,0 +1,62 @@
+// The weight of a Linear layer as the forward pass multiplies it: either the f32 reference view
+// (plain f32, or bf16 upcast once by Weights; kernels::matmul_f32, exactly the reference
+// numerics) or a rows16 PackedWeight viewing the mapped model file (kernels::matmul, threaded,
+// with q8_0/q4_0 activations quantized once per input).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "kernels/matmul.h"
+#include "runtime/weights.h"
+
+namespace taihri {
+
+// The activations one or more Linear layers read. Quantized to int8 at most once, on the first
+// q8_0/q4_0 layer that reads them, so q, k and v (or gate and up) share one quantization. Reused
+// across calls, its storage stops allocating once it has seen the largest input.
+class LinearInput {
+ public:
+  void set(const float* x, int64_t rows, int64_t cols);
+  const float* data() const { return x_; }
+  int64_t rows() const { return rows_; }
+  int64_t cols() const { return cols_; }
+  const kernels::QuantizedActivations& quantized();
+
+ private:
+  const float* x_ = nullptr;
+  int64_t rows_ = 0, cols_ = 0;
+  bool quantized_ = false;
+  kernels::QuantizedActivations q_;
+};
+
+class Linear {
+ public:
+  Linear() = default;
+  // Resolves `weight_name` as a [out, in] matrix (a 5-D conv kernel counts as [out, rest]) and
+  // the optional bias; throws taihri::Error naming the tensor on a missing one or a wrong shape.
+  static Linear resolve(const Weights& weights, const std::string& weight_name,
+                        const std::string& bias_name, int64_t out, int64_t in);
+
+  // y[rows, out] = act(x · Wᵀ + bias); `act` is None, GeluTanh, GeluErf or Silu.
+  void run(LinearInput& x, float* y, kernels::ThreadPool* pool,
+           kernels::Activation act = kernels::Activation::None) const;
+
+  int64_t out() const { return out_; }
+  int64_t in() const { return in_; }
+  bool packed() const { return packed_.data() != nullptr; }
+  const kernels::PackedWeight& packed_weight() const { return packed_; }
+  // Bytes of the weight the product reads (the roofline of a memory-bound decode).
+  uint64_t weight_bytes() const;
+
+ private:
+  const float* f32_ = nullptr;  // [out, in] row-major, reference path
+  kernels::PackedWeight packed_;
+  const float* bias_ = nullptr;
+  int64_t out_ = 0, in_ = 0;
+};
+
+// Row `row` of a rows16 packed matrix in f32 (the token embedding, gathered per token).
+void dequantize_packed_row(const kernels::PackedWeight& w, int64_t row, float* out);
+
+}  // namespace taihri
