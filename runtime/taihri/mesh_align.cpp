@@ -214,7 +214,7 @@ Alignment align_to_anchors(std::span<const Vec3> mesh_points, std::span<const Ve
   } else {
     const Eigen::JacobiSVD<Eigen::Matrix3Xd> src_svd(src_c, Eigen::ComputeFullU);
     const Eigen::JacobiSVD<Eigen::Matrix3Xd> dst_svd(dst_c, Eigen::ComputeFullU);
-    const Eigen::Vector3d sv = src_svd.singularValues();
+    const Eigen::VectorXd sv = src_svd.singularValues();  // min(3, n) values
     if (sv(0) < kCoincidentMetres || dst_svd.singularValues()(0) < kCoincidentMetres) {
       throw Error("the anchors (or their mesh joints) all lie at one point");
     }
