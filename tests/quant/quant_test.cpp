@@ -1,0 +1,135 @@
+// The quantized path: the per-token row gather of packed matrices against the kernels' own
+// unpacking, the conversion policy, and the accuracy of q8 / q4 conversions of the golden fixture
+// (`taihri verify-fixture --weights q8|q4`).
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "kernels/formats.h"
+#include "kernels/matmul.h"
+#include "kernels/ops.h"
+#include "runtime/image.h"
+#include "runtime/linear.h"
+#include "runtime/verify_fixture.h"
+#include "runtime/weights.h"
+#include "taihri/error.h"
+#include "weights_tools/convert.h"
+#include "weights_tools/storage_policy.h"
+
+namespace taihri {
+namespace {
+
+const std::string kShared = TAIHRI_SHARED_DIR;
+const std::string kFixture = kShared + "/fixtures/qwen3vl-tiny";
+const std::string kTokenizer = kShared + "/tokenizer/tokenizer.json";
+
+RgbImage load_image(const std::string& path) {
+  return from_cv_mat(cv::imread(path, cv::IMREAD_UNCHANGED));
+}
+
+class PackedRow : public ::testing::TestWithParam<kernels::WeightFormat> {};
+
+// N and K ragged against the 16-row groups and the 32-wide blocks.
+TEST_P(PackedRow, MatchesUnpackedRows) {
+  const kernels::WeightFormat format = GetParam();
+  const int64_t N = 19, K = 70;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  std::vector<float> w(size_t(N * K));
+  for (float& v : w) v = normal(rng);
+  const kernels::PackedWeight packed = kernels::PackedWeight::quantize(format, w.data(), N, K);
+  std::vector<float> expected(size_t(N * K));
+  switch (format) {
+    case kernels::WeightFormat::F32:
+      kernels::unpack_rows16(format, packed.data(), N, K, expected.data());
+      break;
+    case kernels::WeightFormat::BF16: {
+      std::vector<uint16_t> plain(size_t(N * K));
+      kernels::unpack_rows16(format, packed.data(), N, K, plain.data());
+      for (size_t i = 0; i < plain.size(); ++i) expected[i] = kernels::bf16_to_f32(plain[i]);
+      break;
+    }
+    case kernels::WeightFormat::Q8_0: {
+      std::vector<kernels::BlockQ8_0> plain(size_t(N * kernels::q_blocks(K)));
+      kernels::unpack_rows16(format, packed.data(), N, K, plain.data());
+      for (int64_t r = 0; r < N; ++r) {
+        kernels::dequantize_row_q8_0(plain.data() + r * kernels::q_blocks(K), K,
+                                     expected.data() + r * K);
+      }
+      break;
+    }
+    case kernels::WeightFormat::Q4_0: {
+      std::vector<kernels::BlockQ4_0> plain(size_t(N * kernels::q_blocks(K)));
+      kernels::unpack_rows16(format, packed.data(), N, K, plain.data());
+      for (int64_t r = 0; r < N; ++r) {
+        kernels::dequantize_row_q4_0(plain.data() + r * kernels::q_blocks(K), K,
+                                     expected.data() + r * K);
+      }
+      break;
+    }
+  }
+  std::vector<float> row(static_cast<size_t>(K));
+  for (int64_t r = 0; r < N; ++r) {
+    dequantize_packed_row(packed, r, row.data());
+    for (int64_t k = 0; k < K; ++k) {
+      ASSERT_EQ(row[size_t(k)], expected[size_t(r * K + k)]) << "row " << r << " col " << k;
+    }
+  }
+  EXPECT_THROW(dequantize_packed_row(packed, N, row.data()), Error);
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, PackedRow,
+                         ::testing::Values(kernels::WeightFormat::F32, kernels::WeightFormat::BF16,
+                                           kernels::WeightFormat::Q8_0,
+                                           kernels::WeightFormat::Q4_0));
+
+TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
+  EXPECT_EQ(parse_weight_type("q8"), DType::Q8_0);
+  EXPECT_EQ(parse_weight_type("q4_0"), DType::Q4_0);
+  EXPECT_THROW(parse_weight_type("q5"), Error);
+  const TensorStorage linear = storage_for(TensorRole::kLinear, DType::Q4_0);
+  EXPECT_EQ(linear.dtype, DType::Q4_0);
+  EXPECT_TRUE(linear.packed());
+  EXPECT_EQ(storage_for(TensorRole::kEmbedding, DType::Q4_0).dtype, DType::Q8_0);
+  EXPECT_EQ(storage_for(TensorRole::kNormWeight, DType::Q8_0).dtype, DType::F32);
+  EXPECT_EQ(storage_for(TensorRole::kPatchEmbed, DType::Q8_0).dtype, DType::BF16);
+  EXPECT_FALSE(storage_for(TensorRole::kLinear, DType::BF16).packed());
+  EXPECT_THROW(storage_for(TensorRole::kLinear, DType::F16), Error);
+}
+
+QuantizedAccuracy fixture_accuracy(DType weights) {
+  ConvertOptions convert;
+  convert.weights = weights;
+  convert.fallback_tokenizer = kTokenizer;
+  const ModelFile model = convert_hf_in_memory(kFixture, convert);
+  const Weights w(model);
+  EXPECT_NE(w.find_packed("model.language_model.layers.0.mlp.down_proj.weight"), nullptr);
+  VerifyOptions options;
+  options.load_image = load_image;
+  return quantized_accuracy(kFixture, model, options);
+}
+
+// Floors are the figures measured on the tiny random fixture (docs/performance.md): q8 meets the
+// cosine target but not the 98% top-1 one (its golden logits have near-ties: 12 positions have a
+// top-1/top-2 gap under 0.06, and even bf16 packed weights agree at only 97.6%); q4 reaches 0.982
+// of the 0.99 cosine target. They guard against regressions of the quantized path.
+TEST(QuantizedFixture, Q8) {
+  const QuantizedAccuracy acc = fixture_accuracy(DType::Q8_0);
+  EXPECT_GE(acc.logits_cosine, 0.999);
+  EXPECT_GE(acc.top1_agreement, 0.90);
+  EXPECT_GT(acc.positions, 0);
+}
+
+TEST(QuantizedFixture, Q4) {
+  const QuantizedAccuracy acc = fixture_accuracy(DType::Q4_0);
+  EXPECT_GE(acc.logits_cosine, 0.975);
+  EXPECT_LT(acc.logits_cosine, 0.9995);  // q4 error is visible: the weights really are q4
+}
+
+}  // namespace
+}  // namespace taihri
