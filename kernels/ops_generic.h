@@ -8,8 +8,8 @@ namespace taihri::kernels {
 
 void matmul_f32_generic(const float* x, const float* w, const float* bias, float* y, int64_t M,
                         int64_t N, int64_t K);
-void matmul_bf16w_generic(const float* x, const uint16_t* w, const float* bias, float* y,
-                          int64_t M, int64_t N, int64_t K);
+void matmul_bf16w_generic(const float* x, const uint16_t* w, const float* bias, float* y, int64_t M,
+                          int64_t N, int64_t K);
 void rmsnorm_generic(const float* x, const float* weight, float* y, int64_t rows, int64_t dim,
                      float eps);
 void layernorm_generic(const float* x, const float* weight, const float* bias, float* y,
@@ -23,7 +23,6 @@ void add_inplace_generic(float* y, const float* x, int64_t n);
 void rope_rotate_half_generic(float* x, const float* cos, const float* sin, int64_t head_dim);
 void attention_f32_generic(const float* q, int64_t q_stride, const float* k, const float* v,
                            int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
-                           int64_t n_k, int64_t head_dim, float scale, bool causal,
-                           int64_t q_pos0);
+                           int64_t n_k, int64_t head_dim, float scale, bool causal, int64_t q_pos0);
 
 }  // namespace taihri::kernels
