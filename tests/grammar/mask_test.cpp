@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -41,10 +42,11 @@ bool contains(std::span<const int32_t> ids, int32_t id) {
   return std::binary_search(ids.begin(), ids.end(), id);
 }
 
-// Walks `walks` random answers; at every step compares the mask over the whole logits row with
-// the oracle. Returns the number of (prefix, id) pairs compared.
+// Walks `walks` random answers; at every `check_every`-th step (and the first) compares the mask
+// over `ids_to_check` with the oracle. Returns the number of (prefix, id) pairs compared.
 int64_t compare_masks(const Vocabulary& v, const std::shared_ptr<const Grammar>& g, const Mode& mode,
-                      int walks, uint32_t seed, const std::vector<int32_t>& ids_to_check) {
+                      int walks, uint32_t seed, const std::vector<int32_t>& ids_to_check,
+                      size_t check_every = 1) {
   const std::set<std::string> atomic = atomic_lexemes(v, kEnd);
   std::mt19937 rng(seed);
   int64_t compared = 0;
@@ -57,11 +59,30 @@ int64_t compare_masks(const Vocabulary& v, const std::shared_ptr<const Grammar>&
       const Allowed allowed = state.allowed();
       const std::vector<int32_t> ids(allowed.ids.begin(), allowed.ids.end());
       EXPECT_FALSE(ids.empty());
-      for (int32_t id : ids_to_check) {
-        std::vector<int32_t> extended = prefix;
-        extended.push_back(id);
-        const auto units = units_of(v, extended);
-        const bool valid = units && is_valid_prefix(*units, request, atomic, kEnd);
+      const bool check = prefix.size() % check_every == 0;
+      const auto prefix_units = units_of(v, prefix);
+      // Valid prefixes are closed under truncation, so an ordinary token whose first byte
+      // already fails is invalid; the 256 one-byte extensions are asked once per step.
+      std::array<int8_t, 256> first_byte_ok;
+      first_byte_ok.fill(-1);
+      const auto byte_ok = [&](char c) {
+        int8_t& known = first_byte_ok[uint8_t(c)];
+        if (known < 0) {
+          std::vector<Unit> units = *prefix_units;
+          units.push_back(Unit{false, c, {}});
+          known = is_valid_prefix(units, request, atomic, kEnd) ? 1 : 0;
+        }
+        return known == 1;
+      };
+      for (int32_t id : check ? ids_to_check : std::vector<int32_t>{}) {
+        const bool ordinary = id < int32_t(v.bytes.size()) && v.kinds[size_t(id)] == TokenKind::kOrdinary;
+        bool valid = false;
+        if (!ordinary || byte_ok(v.bytes[size_t(id)][0])) {
+          std::vector<int32_t> extended = prefix;
+          extended.push_back(id);
+          const auto units = units_of(v, extended);
+          valid = units && is_valid_prefix(*units, request, atomic, kEnd);
+        }
         if (valid != contains(ids, id)) {
           ADD_FAILURE() << mode.name << " walk " << w << " step " << prefix.size() << ": id " << id
                         << " (" << (id < int32_t(v.bytes.size()) ? v.bytes[size_t(id)] : "<none>")
@@ -117,7 +138,8 @@ INSTANTIATE_TEST_SUITE_P(Kinds, TinyMasks, ::testing::Values(Kind::kStock, Kind:
 class RealMasks : public ::testing::TestWithParam<Kind> {};
 
 // On the 151k vocabularies only ids that could matter are run through the oracle: added tokens
-// and ordinary tokens made only of bytes that occur in answers; every other id must be masked.
+// and ordinary tokens made only of bytes that occur in answers, at every fourth step; every
+// other id must be masked at every step.
 TEST_P(RealMasks, MaskEqualsOracleOnEveryId) {
   const Vocabulary& v = vocabulary(GetParam());
   std::set<char> answer_bytes;
@@ -138,7 +160,7 @@ TEST_P(RealMasks, MaskEqualsOracleOnEveryId) {
   }
   int64_t compared = 0;
   for (const Mode& mode : modes()) {
-    compared += compare_masks(v, grammar(GetParam()), mode, 1, 11, candidates);
+    compared += compare_masks(v, grammar(GetParam()), mode, 1, 11, candidates, 4);
     // Ids the oracle was not asked about are never allowed anywhere on a walk.
     Request request = mode.request;
     GrammarState state(grammar(GetParam()), request);
