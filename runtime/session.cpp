@@ -236,7 +236,8 @@ Result Session::Impl::run(const Request& request) {
 
 // Greedy decoding under the TAIHRI grammar. Each step picks the best allowed id of the
 // penalised logits; a run of forced tokens (the grammar allows one continuation) is appended
-// without choosing and, with jump_forward, fed to the decoder in one batched pass.
+// without choosing and, with jump_forward, fed to the decoder in one batched pass together with
+// the token chosen before it.
 std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> prompt, std::vector<float> logits,
                                                        const std::vector<int>& joints, const RequestOptions& options,
                                                        int64_t max_new_tokens, float penalty, Timings& timings) {
@@ -261,26 +262,27 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
     ++timings.forward_passes;
     logits = text->prefill(tokens, nullptr, r);
   };
-  bool logits_fresh = true;  // `logits` belong to the current end of the sequence
+  // Tokens appended since the last forward pass: a sampled token and the forced run after it go
+  // through the decoder together.
+  std::vector<int64_t> pending;
+  auto append = [&](int32_t id) {
+    state.advance(id);
+    out.push_back(id);
+    seen.insert(id);
+    pending.push_back(id);
+  };
   while (!state.finished()) {
-    std::span<const int32_t> forced = state.forced();
-    if (!forced.empty()) {
-      std::vector<int64_t> run(forced.begin(), forced.end());
-      for (int64_t id : run) {
-        state.advance(int32_t(id));
-        out.push_back(id);
-        seen.insert(id);
-      }
-      if (state.finished()) break;
+    std::vector<int32_t> forced(state.forced().begin(), state.forced().end());
+    for (int32_t id : forced) append(id);
+    if (state.finished()) break;
+    if (!pending.empty()) {
       if (options.jump_forward) {
-        feed(run);
+        feed(pending);
       } else {
-        for (int64_t id : run) feed(std::span(&id, 1));
+        for (int64_t id : pending) feed(std::span(&id, 1));
       }
-      logits_fresh = true;
-      continue;
+      pending.clear();
     }
-    if (!logits_fresh) throw Error("internal: constrained decoding lost its logits");
     grammar::Allowed allowed = state.allowed();
     int32_t best = -1;
     float best_score = -INFINITY;
@@ -292,12 +294,7 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
         best_score = s;
       }
     }
-    state.advance(best);
-    out.push_back(best);
-    seen.insert(best);
-    if (state.finished()) break;
-    int64_t id = best;
-    feed(std::span(&id, 1));
+    append(best);
   }
   return out;
 }
