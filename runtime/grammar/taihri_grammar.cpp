@@ -12,20 +12,6 @@
 
 namespace taihri::grammar {
 
-const std::array<std::string_view, kJointCount> kJointNames = {
-    "pelvis",     "left_hip",       "right_hip",      "spine1",       "left_knee",
-    "right_knee", "spine2",         "left_ankle",     "right_ankle",  "spine3",
-    "left_foot",  "right_foot",     "neck",           "left_collar",  "right_collar",
-    "head",       "left_shoulder",  "right_shoulder", "left_elbow",   "right_elbow",
-    "left_wrist", "right_wrist"};
-
-std::optional<int> joint_index(std::string_view name) {
-  for (int j = 0; j < kJointCount; ++j) {
-    if (kJointNames[size_t(j)] == name) return j;
-  }
-  return std::nullopt;
-}
-
 Vocabulary vocabulary_from_tokenizer(const tok::Tokenizer& tokenizer, int32_t logits_width) {
   const int32_t size = tokenizer.size();
   if (logits_width < size) {

@@ -25,17 +25,17 @@
 #include <string_view>
 #include <vector>
 
+#include "taihri/keypoints.h"
+
 namespace taihri::tok {
 class Tokenizer;
 }
 
 namespace taihri::grammar {
 
-inline constexpr int kJointCount = 22;
-// SMPL body order (index = joint id).
-extern const std::array<std::string_view, kJointCount> kJointNames;
-// Index of a joint name ("left_wrist"), or nullopt.
-std::optional<int> joint_index(std::string_view name);
+// The 22 SMPL joints of include/taihri/keypoints.h (index = joint id).
+using ::taihri::kJointCount;
+using ::taihri::kJointNames;
 
 enum class TokenKind : uint8_t { kUndefined, kOrdinary, kAdded, kSpecial };
 

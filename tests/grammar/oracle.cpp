@@ -252,7 +252,7 @@ Checked check_answer(const std::string& text, const Request& request, const std:
   if (!std::regex_search(text, m, section2_re)) return {std::nullopt, "no 2D section"};
   const std::string body2 = m[1].str();
   for (auto it = std::sregex_iterator(body2.begin(), body2.end(), entry2_re); it != std::sregex_iterator(); ++it) {
-    const auto j = joint_index((*it)[1].str());
+    const auto j = find_joint((*it)[1].str());
     const auto x = number((*it)[2].str()), y = number((*it)[3].str());
     if (!j || !x || !y) return {std::nullopt, "bad 2D entry " + (*it)[0].str()};
     a.joints2.push_back(*j);
@@ -261,7 +261,7 @@ Checked check_answer(const std::string& text, const Request& request, const std:
   if (!std::regex_search(text, m, section3_re)) return {std::nullopt, "no 3D section"};
   const std::string body3 = m[1].str();
   for (auto it = std::sregex_iterator(body3.begin(), body3.end(), entry3_re); it != std::sregex_iterator(); ++it) {
-    const auto j = joint_index((*it)[1].str());
+    const auto j = find_joint((*it)[1].str());
     const auto x = number((*it)[2].str()), y = number((*it)[3].str()), z = number((*it)[4].str());
     if (!j || !x || !y || !z) return {std::nullopt, "bad 3D entry " + (*it)[0].str()};
     a.joints3.push_back(*j);
