@@ -1,6 +1,7 @@
 // `taihri parse`, `taihri eval` and `taihri align` end to end, and their one-line errors with
 // exit code 1 on bad input.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <fstream>
@@ -25,9 +26,14 @@ std::string slurp(const std::string& path) {
   return s.str();
 }
 
+// ctest runs the tests of this file in parallel processes, so scratch files carry the pid.
+std::string scratch(const std::string& name) {
+  return ::testing::TempDir() + std::to_string(getpid()) + "_" + name;
+}
+
 CliRun run_cli(const std::string& arguments) {
-  const std::string out = ::testing::TempDir() + "taihri_cli_out.txt";
-  const std::string err = ::testing::TempDir() + "taihri_cli_err.txt";
+  const std::string out = scratch("taihri_cli_out.txt");
+  const std::string err = scratch("taihri_cli_err.txt");
   const std::string command =
       std::string(TAIHRI_CLI) + " " + arguments + " >" + out + " 2>" + err;
   const int status = std::system(command.c_str());
@@ -35,7 +41,7 @@ CliRun run_cli(const std::string& arguments) {
 }
 
 std::string write_file(const std::string& name, const std::string& text) {
-  const std::string path = ::testing::TempDir() + name;
+  const std::string path = scratch(name);
   std::ofstream(path) << text;
   return path;
 }
