@@ -108,20 +108,32 @@ void run_case(benchmark::State& state, const Case& c) {
   std::vector<float> x(size_t(c.M * c.K)), y(size_t(c.M * c.N));
   for (size_t i = 0; i < x.size(); ++i) x[i] = std::sin(float(i) * 0.37f);
   size_t next = 0;
-  const auto t0 = std::chrono::steady_clock::now();
+  // The shared host's bandwidth drifts by tens of percent within seconds, so a GEMV is compared
+  // with a plain read of the same weights by the same threads, alternated with it: after each
+  // pass over all copies, one untimed-for-the-kernel read pass over them.
+  double kernel_seconds = 0, read_seconds = 0, read_bytes = 0;
   for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
     kernels::matmul(x.data(), c.M, c.K, weights[next], y.data(), {}, &pool);
-    next = (next + 1) % weights.size();
     benchmark::DoNotOptimize(y.data());
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(s);
+    kernel_seconds += s;
+    next = (next + 1) % weights.size();
+    if (gemv && (next == 0 || read_seconds == 0)) {
+      for (size_t i = 0; i < storage.size(); ++i) read_seconds += kernels::time_read(storage[i].data(), wbytes, &pool);
+      read_bytes += double(wbytes) * double(storage.size());
+    }
   }
-  // Rates from the wall time of the loop (the pool's threads do not show in CPU time).
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double iters = double(state.iterations());
   if (gemv) {
-    const double gbs = double(wbytes) * 1e-9 * iters / seconds;
+    const double gbs = double(wbytes) * 1e-9 * iters / kernel_seconds;
+    const double read_gbs = read_bytes * 1e-9 / read_seconds;
     state.counters["GB/s"] = gbs;
-    state.counters["roofline"] = gbs / g_roofline.read_gbs[c.threads];
+    state.counters["read_GB/s"] = read_gbs;
+    state.counters["roofline"] = gbs / read_gbs;
   } else {
+    const double seconds = kernel_seconds;
     const double gops = 2.0 * double(c.M) * double(c.N) * double(c.K) * 1e-9 * iters / seconds;
     state.counters["GOP/s"] = gops;
     const double peak = g_roofline.peak[{c.isa, c.format, c.threads}];
@@ -135,7 +147,7 @@ void register_case(const Case& c) {
   if (c.M > 1) name += "/M:" + std::to_string(c.M);
   name += "/threads:" + std::to_string(c.threads) + "/" + kernels::isa_name(c.isa);
   benchmark::RegisterBenchmark(name.c_str(), [c](benchmark::State& s) { run_case(s, c); })
-      ->UseRealTime()
+      ->UseManualTime()
       ->Unit(benchmark::kMicrosecond);
 }
 

@@ -22,11 +22,14 @@ struct PreparedActivations {
   const uint32_t* x_bf16_pairs = nullptr;  // [rows, ceil(K/2)], {bf16 x[2i], bf16 x[2i+1]}
 };
 
-// Computes out[m, g*16 + r] for m < mr (<= kTileRows) and g < ng (<= kTileGroups) over the full
-// K: rows m0.. of the activations against packed groups `groups[g]` (rows16 layout). `out` has
-// row stride ld. Any tile of the output can be computed, so threading is tiling.
+// Computes out[m, g*16 + r] for m < mr (<= kTileRows) and g < ng (<= kTileGroups, or
+// <= kGemvGroups when mr == 1) over the full K: rows m0.. of the activations against packed
+// groups `groups[g]` (rows16 layout). `out` has row stride ld. Any tile of the output can be
+// computed, so threading is tiling. One activation row needs few registers, so a GEMV tile
+// reads more weight streams at once (more independent dot-product chains per activation load).
 inline constexpr int kTileRows = 4;
 inline constexpr int kTileGroups = 2;
+inline constexpr int kGemvGroups = 4;
 using TileFn = void (*)(const PreparedActivations& a, int64_t m0, int mr,
                         const uint8_t* const* groups, int ng, float* out, int64_t ld);
 // Quantizes rows of x [rows, K] to int8 per block of 32 (see PreparedActivations).
@@ -49,9 +52,17 @@ const KernelTable& active_kernels();
 // register tile once as a template over the shape.
 template <class Fn>
 inline void with_tile_shape(int mr, int ng, Fn&& fn) {
+  if (mr == 1) {
+    switch (ng) {
+      case 1: fn.template operator()<1, 1>(); break;
+      case 2: fn.template operator()<1, 2>(); break;
+      case 3: fn.template operator()<1, 3>(); break;
+      default: fn.template operator()<1, kGemvGroups>(); break;
+    }
+    return;
+  }
   auto rows = [&]<int NG>() {
     switch (mr) {
-      case 1: fn.template operator()<1, NG>(); break;
       case 2: fn.template operator()<2, NG>(); break;
       case 3: fn.template operator()<3, NG>(); break;
       default: fn.template operator()<4, NG>(); break;

@@ -110,7 +110,8 @@ void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Ep
   if (M <= kTileRows) {
     // Decode: only the weights matter; enough tasks for the threads to balance.
     m_chunk = M;
-    groups_per_task = std::max<int64_t>(2, out_groups / (int64_t(threads) * 8));
+    const int64_t width = M == 1 ? kGemvGroups : kTileGroups;
+    groups_per_task = std::max<int64_t>(width, out_groups / (int64_t(threads) * 8) / width * width);
   } else {
     m_chunk = kGemmRowChunk;
     groups_per_task = fused_gate ? 1 : kTileGroups;
@@ -122,43 +123,53 @@ void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Ep
     const int64_t m_begin = (task_id / n_tasks_n) * m_chunk, m_end = std::min(M, m_begin + m_chunk);
     const int64_t g_begin = (task_id % n_tasks_n) * groups_per_task;
     const int64_t g_end = std::min(out_groups, g_begin + groups_per_task);
-    alignas(64) float buf[kTileRows * kTileGroups * kGroupRows];
-    constexpr int64_t ld = kTileGroups * kGroupRows;
+    static_assert(kGemvGroups >= kTileGroups);
+    alignas(64) float buf[kTileRows * kTileGroups * kGroupRows + kGemvGroups * kGroupRows];
     for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
       const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
+      const int max_groups = mr == 1 ? kGemvGroups : kTileGroups;
+      const int64_t ld = max_groups * kGroupRows;
       for (int64_t g = g_begin; g < g_end;) {
-        const uint8_t* groups[kTileGroups];
+        const uint8_t* groups[kGemvGroups];
         int ng;
         if (fused_gate) {
-          groups[0] = w.group(g);
-          groups[1] = w.group(g + up_offset);
-          ng = 2;
+          // [gate g, up g] pairs; one activation row takes two pairs per tile.
+          const int pairs = int(std::min<int64_t>(max_groups / 2, g_end - g));
+          for (int i = 0; i < pairs; ++i) {
+            groups[2 * i] = w.group(g + i);
+            groups[2 * i + 1] = w.group(g + i + up_offset);
+          }
+          ng = 2 * pairs;
         } else {
-          ng = int(std::min<int64_t>(kTileGroups, g_end - g));
+          ng = int(std::min<int64_t>(max_groups, g_end - g));
           for (int i = 0; i < ng; ++i) groups[i] = w.group(g + i);
         }
         tile(a, m0, mr, groups, ng, buf, ld);
-        const int64_t c0 = g * kGroupRows;
-        const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
+        // Output pieces of this tile: one of ng groups, or one per [gate, up] pair.
+        const int pieces = fused_gate ? ng / 2 : 1;
         for (int m = 0; m < mr; ++m) {
-          float* v = buf + m * ld;
-          if (ep.bias) {
-            for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
-            if (fused_gate) {
-              for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += ep.bias[out_cols + c0 + i];
+          for (int p = 0; p < pieces; ++p) {
+            float* v = buf + m * ld + (fused_gate ? 2 * p * kGroupRows : 0);
+            const int64_t c0 = (g + p) * kGroupRows;
+            const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
+            if (ep.bias) {
+              for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
+              if (fused_gate) {
+                for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += ep.bias[out_cols + c0 + i];
+              }
+            }
+            if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
+            else apply_activation(ep.act, v, cols);
+            float* yr = y + (m0 + m) * out_cols + c0;
+            if (ep.residual) {
+              const float* rr = ep.residual + (m0 + m) * out_cols + c0;
+              for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
+            } else {
+              std::copy(v, v + cols, yr);
             }
           }
-          if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
-          else apply_activation(ep.act, v, cols);
-          float* yr = y + (m0 + m) * out_cols + c0;
-          if (ep.residual) {
-            const float* rr = ep.residual + (m0 + m) * out_cols + c0;
-            for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
-          } else {
-            std::copy(v, v + cols, yr);
-          }
         }
-        g += fused_gate ? 1 : ng;
+        g += fused_gate ? pieces : ng;
       }
     }
   };

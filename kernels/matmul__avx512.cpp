@@ -12,6 +12,7 @@ namespace {
 // q8 bytes stored +128 could, so q8 weights are re-signed and multiplied as |x| * (sign(x) w),
 // whose pair sums stay within 2 * 127 * 127.
 struct BwDot {
+  static constexpr bool kWholeBytes = false;
   static constexpr int32_t q8_offset = 0;
   static __m512i q8_weights(__m512i w) { return _mm512_xor_si512(w, _mm512_set1_epi8(char(0x80))); }
   static __m512i add(__m512i acc, __m512i w, __m512i x) {

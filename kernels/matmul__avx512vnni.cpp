@@ -6,6 +6,7 @@ namespace taihri::kernels::avx512vnni {
 namespace {
 
 struct VnniDot {
+  static constexpr bool kWholeBytes = true;
   static constexpr int32_t q8_offset = 128;
   static __m512i q8_weights(__m512i w) { return w; }
   static __m512i add(__m512i acc, __m512i w, __m512i x) { return _mm512_dpbusd_epi32(acc, w, x); }

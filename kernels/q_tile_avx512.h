@@ -20,7 +20,7 @@ inline __m512i broadcast4(const int8_t* p) {
 }
 
 // Dot::add(acc, w, x) adds, per 32-bit lane, the 4 products of unsigned weight bytes w and
-// signed activation bytes x; Dot::q8_offset is what the q8 weight bytes carry above the signed
+// signed activation bytes x (Dot::kWholeBytes: for any w up to 255, not only nibbles); Dot::q8_offset is what the q8 weight bytes carry above the signed
 // value after Dot::q8_weights (128 for raw storage, 0 when Dot re-signs them).
 //
 // Register tile: MR activation rows x NG groups of 16 rows. Per block of 32 k: 8 (q8) or 4 (q4)
@@ -37,15 +37,19 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
   const int8_t* xq = a.q + m0 * x_stride;
   const float* xd = a.d + m0 * blocks;
   const int32_t* xs = a.sum + m0 * blocks;
+  static_assert(NG <= 4);
   const uint8_t* w0 = groups[0];
-  const uint8_t* w1 = groups[NG - 1];
+  const uint8_t* w1 = groups[NG > 1 ? 1 : 0];
+  const uint8_t* w2 = groups[NG > 2 ? 2 : 0];
+  const uint8_t* w3 = groups[NG > 3 ? 3 : 0];
   __m512 acc[MR][NG];
   for (int m = 0; m < MR; ++m) {
     for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_setzero_ps();
   }
   const __m512i low4 = _mm512_set1_epi8(0x0F);
-  for (int64_t b = 0; b < blocks; ++b, xq += kQBlock, ++xd, ++xs, w0 += kBlockBytes, w1 += kBlockBytes) {
-    const uint8_t* blk[2] = {w0, w1};
+  for (int64_t b = 0; b < blocks; ++b, xq += kQBlock, ++xd, ++xs, w0 += kBlockBytes, w1 += kBlockBytes,
+               w2 += kBlockBytes, w3 += kBlockBytes) {
+    const uint8_t* blk[4] = {w0, w1, w2, w3};
     for (int g = 0; g < NG; ++g) {
       _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes), _MM_HINT_T0);
     }
@@ -55,20 +59,34 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       for (int g = 0; g < NG; ++g) isum[m][g] = init;
     }
     if constexpr (kQ4) {
+      // High nibbles go to their own sums (two independent chains per tile). Where the dot
+      // product takes whole bytes (Dot::kWholeBytes), they are multiplied in place as 16 n,
+      // masked without a shift, and the sums divided by 16 exactly at the end.
+      __m512i isum_hi[MR][NG];
+      for (int m = 0; m < MR; ++m) {
+        for (int g = 0; g < NG; ++g) isum_hi[m][g] = _mm512_setzero_si512();
+      }
       for (int j = 0; j < 4; ++j) {
-        __m512i wlo[NG], whi[NG];
+        __m512i wlo[NG], whi16[NG];
         for (int g = 0; g < NG; ++g) {
           const __m512i packed = _mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64);
           wlo[g] = _mm512_and_si512(packed, low4);
-          whi[g] = _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
+          whi16[g] = Dot::kWholeBytes ? _mm512_andnot_si512(low4, packed)
+                                      : _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
         }
         for (int m = 0; m < MR; ++m) {
           const __m512i xlo = broadcast4(xq + m * x_stride + 4 * j);
           const __m512i xhi = broadcast4(xq + m * x_stride + 16 + 4 * j);
           for (int g = 0; g < NG; ++g) {
             isum[m][g] = Dot::add(isum[m][g], wlo[g], xlo);
-            isum[m][g] = Dot::add(isum[m][g], whi[g], xhi);
+            isum_hi[m][g] = Dot::add(isum_hi[m][g], whi16[g], xhi);
           }
+        }
+      }
+      for (int m = 0; m < MR; ++m) {
+        for (int g = 0; g < NG; ++g) {
+          isum[m][g] = _mm512_add_epi32(
+              isum[m][g], Dot::kWholeBytes ? _mm512_srai_epi32(isum_hi[m][g], 4) : isum_hi[m][g]);
         }
       }
     } else {

@@ -38,6 +38,32 @@ double run_peak(double (*loop)(int64_t), ThreadPool* pool) {
 
 }  // namespace
 
+double time_read(const void* data, size_t bytes, ThreadPool* pool) {
+  const int threads = pool ? pool->size() : 1;
+  const auto* words = static_cast<const uint64_t*>(data);
+  const size_t n = bytes / sizeof(uint64_t);
+  std::vector<uint64_t> sinks(static_cast<size_t>(threads));
+  auto read_share = [&](int64_t t) {
+    const size_t w0 = n * size_t(t) / size_t(threads), w1 = n * size_t(t + 1) / size_t(threads);
+    uint64_t acc[8] = {};
+    size_t i = w0;
+    for (; i + 8 <= w1; i += 8) {
+      for (int j = 0; j < 8; ++j) acc[j] += words[i + size_t(j)];
+    }
+    for (; i < w1; ++i) acc[0] += words[i];
+    uint64_t s = 0;
+    for (uint64_t a : acc) s += a;
+    sinks[size_t(t)] = s;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  if (pool) pool->parallel_for(threads, read_share);
+  else read_share(0);
+  const double s = seconds_since(t0);
+  volatile uint64_t sink = sinks[0];
+  (void)sink;
+  return s;
+}
+
 double measure_read_bandwidth(ThreadPool* pool, size_t bytes, int repeats) {
   const int threads = pool ? pool->size() : 1;
   const size_t words = bytes / sizeof(uint64_t);

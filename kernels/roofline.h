@@ -14,6 +14,11 @@ class ThreadPool;
 // `bytes` buffer far larger than the caches, best of `repeats`.
 double measure_read_bandwidth(ThreadPool* pool, size_t bytes = size_t(512) << 20, int repeats = 4);
 
+// Seconds for all threads of `pool` to read `bytes` at `data` once, each thread one contiguous
+// share: the bandwidth a streaming kernel over the same bytes could reach at that moment, so
+// benchmarks can alternate it with the kernel and cancel the drift of a shared machine.
+double time_read(const void* data, size_t bytes, ThreadPool* pool);
+
 // Peak throughput in GOP/s (a multiply-add counts as 2 ops) of the instruction the matmul of
 // `format` uses on `isa`: vpdpbusd (avx512vnni), vpmaddubsw+vpmaddwd+vpaddd (avx512, avx2) for
 // q8_0/q4_0; FMA for f32 and bf16, vdpbf16ps for bf16 on avx512bf16. Returns 0 where there is no

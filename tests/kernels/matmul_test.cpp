@@ -39,7 +39,8 @@ class IsaGuard {
 struct Shape {
   int64_t N, K;
 };
-const Shape kShapes[] = {{16, 32}, {37, 50}, {70, 257}, {33, 96}, {48, 1}};
+// N: one to seven groups of 16 rows, so one-row tiles of 1..4 groups and ragged groups occur.
+const Shape kShapes[] = {{16, 32}, {37, 50}, {70, 257}, {33, 96}, {48, 1}, {30, 64}, {100, 40}};
 const int64_t kRows[] = {1, 2, 3, 4, 7, 64};
 const WeightFormat kFormats[] = {WeightFormat::F32, WeightFormat::BF16, WeightFormat::Q8_0,
                                  WeightFormat::Q4_0};
@@ -177,48 +178,51 @@ TEST(Matmul, Epilogues) {
   IsaGuard guard;
   for (Isa isa : supported_isas()) {
     set_isa(isa);
-    for (WeightFormat f : kFormats) {
-      const int64_t M = 5, H = 32, K = 70;
-      const std::vector<float> wf = random_values(size_t(2 * H * K), 4);
-      const std::vector<float> bias = random_values(size_t(2 * H), 5);
-      const std::vector<float> x = random_values(size_t(M * K), 6);
-      const PackedWeight w = PackedWeight::quantize(f, wf.data(), 2 * H, K);
-      const std::vector<float> raw = run_matmul(x, M, w);
-      std::vector<float> with_bias = raw;
-      for (int64_t m = 0; m < M; ++m) {
-        for (int64_t n = 0; n < 2 * H; ++n) with_bias[size_t(m * 2 * H + n)] += bias[size_t(n)];
-      }
-      EXPECT_EQ(run_matmul(x, M, w, {bias.data()}), with_bias);
-
-      for (Activation act : {Activation::GeluTanh, Activation::GeluErf, Activation::Silu}) {
-        std::vector<float> want = with_bias;
+    // H = 48: three [gate, up] pairs, so one-row tiles hold two pairs and then one.
+    for (const auto& [M, H] : {std::pair<int64_t, int64_t>{5, 32}, {1, 48}, {3, 48}}) {
+      for (WeightFormat f : kFormats) {
+        const int64_t K = 70;
+        const std::vector<float> wf = random_values(size_t(2 * H * K), 4);
+        const std::vector<float> bias = random_values(size_t(2 * H), 5);
+        const std::vector<float> x = random_values(size_t(M * K), 6);
+        const PackedWeight w = PackedWeight::quantize(f, wf.data(), 2 * H, K);
+        const std::vector<float> raw = run_matmul(x, M, w);
+        std::vector<float> with_bias = raw;
         for (int64_t m = 0; m < M; ++m) {
-          float* row = want.data() + m * 2 * H;
-          // The epilogue runs on tiles of 16 columns; the ops are elementwise.
-          if (act == Activation::GeluTanh) gelu_tanh(row, 2 * H);
-          if (act == Activation::GeluErf) gelu_erf(row, 2 * H);
-          if (act == Activation::Silu) silu(row, 2 * H);
+          for (int64_t n = 0; n < 2 * H; ++n) with_bias[size_t(m * 2 * H + n)] += bias[size_t(n)];
         }
-        const std::vector<float> got = run_matmul(x, M, w, {bias.data(), act});
-        for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-6f * (1 + std::fabs(want[i])));
-      }
+        EXPECT_EQ(run_matmul(x, M, w, {bias.data()}), with_bias);
 
-      // In-place residual: y += act(x W^T + b).
-      std::vector<float> y = random_values(size_t(M * 2 * H), 9);
-      std::vector<float> want = y;
-      for (size_t i = 0; i < want.size(); ++i) want[i] = with_bias[i] + want[i];
-      matmul(x.data(), M, K, w, y.data(), {bias.data(), Activation::None, y.data()});
-      EXPECT_EQ(y, want);
+        for (Activation act : {Activation::GeluTanh, Activation::GeluErf, Activation::Silu}) {
+          std::vector<float> want = with_bias;
+          for (int64_t m = 0; m < M; ++m) {
+            float* row = want.data() + m * 2 * H;
+            // The epilogue runs on tiles of 16 columns; the ops are elementwise.
+            if (act == Activation::GeluTanh) gelu_tanh(row, 2 * H);
+            if (act == Activation::GeluErf) gelu_erf(row, 2 * H);
+            if (act == Activation::Silu) silu(row, 2 * H);
+          }
+          const std::vector<float> got = run_matmul(x, M, w, {bias.data(), act});
+          for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-6f * (1 + std::fabs(want[i])));
+        }
 
-      // SiLU(gate) * up over [gate; up].
-      std::vector<float> fused(size_t(M * H));
-      matmul(x.data(), M, K, w, fused.data(), {bias.data(), Activation::SiluMul});
-      for (int64_t m = 0; m < M; ++m) {
-        std::vector<float> expect(static_cast<size_t>(H));
-        silu_mul(&with_bias[size_t(m * 2 * H)], &with_bias[size_t(m * 2 * H + H)], expect.data(), H);
-        for (int64_t n = 0; n < H; ++n) {
-          ASSERT_NEAR(fused[size_t(m * H + n)], expect[size_t(n)], 1e-6f * (1 + std::fabs(expect[size_t(n)])))
-              << isa_name(isa) << " " << format_name(f);
+        // In-place residual: y += act(x W^T + b).
+        std::vector<float> y = random_values(size_t(M * 2 * H), 9);
+        std::vector<float> want = y;
+        for (size_t i = 0; i < want.size(); ++i) want[i] = with_bias[i] + want[i];
+        matmul(x.data(), M, K, w, y.data(), {bias.data(), Activation::None, y.data()});
+        EXPECT_EQ(y, want);
+
+        // SiLU(gate) * up over [gate; up].
+        std::vector<float> fused(size_t(M * H));
+        matmul(x.data(), M, K, w, fused.data(), {bias.data(), Activation::SiluMul});
+        for (int64_t m = 0; m < M; ++m) {
+          std::vector<float> expect(static_cast<size_t>(H));
+          silu_mul(&with_bias[size_t(m * 2 * H)], &with_bias[size_t(m * 2 * H + H)], expect.data(), H);
+          for (int64_t n = 0; n < H; ++n) {
+            ASSERT_NEAR(fused[size_t(m * H + n)], expect[size_t(n)], 1e-6f * (1 + std::fabs(expect[size_t(n)])))
+                << isa_name(isa) << " " << format_name(f) << " M=" << M << " H=" << H;
+          }
         }
       }
     }
