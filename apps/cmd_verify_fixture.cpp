@@ -63,10 +63,11 @@ int run_verify_fixture(const std::vector<std::string>& args) {
     const bool cosine_ok = acc.logits_cosine >= min_cosine;
     const bool top1_ok = acc.top1_agreement >= min_top1;
     std::printf("weights %s: logits_last cosine %.6f (>= %.3f: %s), prompt top-1 agreement "
-                "%.1f%% of %lld positions (>= %.0f%%: %s)\n",
+                "%.1f%% of %lld positions (>= %.0f%%: %s); largest golden top-1/top-2 gap "
+                "among the disagreements %.4f\n",
                 q8 ? "q8_0" : "q4_0", acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
                 100 * acc.top1_agreement, (long long)acc.positions, 100 * min_top1,
-                top1_ok ? "PASS" : "FAIL");
+                top1_ok ? "PASS" : "FAIL", acc.largest_missed_margin);
     return cosine_ok && top1_ok ? 0 : 1;
   }
   const std::vector<taihri::VerifyRow> rows = taihri::verify_fixture(dir, model, options);

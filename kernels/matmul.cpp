@@ -179,19 +179,34 @@ void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Ep
 
 }  // namespace
 
-void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
-            const Epilogue& epilogue, ThreadPool* pool) {
+namespace {
+
+void check_cols(int64_t K, const PackedWeight& w) {
   if (K != w.cols()) {
     throw Error("matmul: activations have " + std::to_string(K) + " columns, weight has " +
                 std::to_string(w.cols()));
   }
-  if (M <= 0) return;
-  if (is_quantized(w.format())) {
-    thread_local QuantizedActivations scratch;
-    scratch.quantize(x, M, K);
-    matmul(scratch, w, y, epilogue, pool);
-    return;
+}
+
+PreparedActivations prepared(const QuantizedActivations& x, const PackedWeight& w) {
+  if (!is_quantized(w.format())) {
+    throw Error(std::string("matmul: quantized activations need a q8_0/q4_0 weight, got ") +
+                format_name(w.format()));
   }
+  check_cols(x.cols(), w);
+  PreparedActivations a;
+  a.rows = x.rows();
+  a.K = x.cols();
+  a.blocks = x.blocks();
+  a.q = x.q();
+  a.d = x.scales();
+  a.sum = x.sums();
+  return a;
+}
+
+// f32 activations for an f32 or bf16 weight (the vdpbf16ps path reads them as bf16 pairs, made
+// in a per-thread buffer).
+PreparedActivations prepared_float(const float* x, int64_t M, int64_t K, const PackedWeight& w) {
   PreparedActivations a;
   a.rows = M;
   a.K = K;
@@ -209,27 +224,82 @@ void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* 
     }
     a.x_bf16_pairs = pairs.data();
   }
-  run(a, w, y, epilogue, pool);
+  return a;
+}
+
+void run_row_groups(const PreparedActivations& a, const PackedWeight& w, std::span<const int64_t> groups,
+                    float* y, ThreadPool* pool) {
+  const int64_t total = row_groups(w.rows());
+  for (int64_t g : groups) {
+    if (g < 0 || g >= total) {
+      throw Error("matmul_row_groups: group " + std::to_string(g) + " of a weight with " +
+                  std::to_string(total) + " groups");
+    }
+  }
+  const TileFn tile = active_kernels().tile[int(w.format())];
+  const int64_t M = a.rows, n = int64_t(groups.size()), ld = n * kGroupRows;
+  const int width = M == 1 ? kGemvGroups : kTileGroups;
+  const int64_t chunks = (n + width - 1) / width;
+  auto chunk = [&](int64_t c) {
+    const int64_t i0 = c * width;
+    const int ng = int(std::min<int64_t>(width, n - i0));
+    const uint8_t* ptrs[kGemvGroups];
+    for (int i = 0; i < ng; ++i) ptrs[i] = w.group(groups[size_t(i0 + i)]);
+    for (int64_t m0 = 0; m0 < M; m0 += kTileRows) {
+      const int mr = int(std::min<int64_t>(kTileRows, M - m0));
+      if (mr == 1 || ng <= kTileGroups) {
+        tile(a, m0, mr, ptrs, ng, y + m0 * ld + i0 * kGroupRows, ld);
+      } else {
+        for (int i = 0; i < ng; i += kTileGroups) {
+          tile(a, m0, mr, ptrs + i, std::min(kTileGroups, ng - i), y + m0 * ld + (i0 + i) * kGroupRows, ld);
+        }
+      }
+    }
+  };
+  // A handful of groups is cheaper than waking the pool.
+  if (pool && chunks > 4) pool->parallel_for(chunks, chunk);
+  else for (int64_t c = 0; c < chunks; ++c) chunk(c);
+}
+
+}  // namespace
+
+void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
+            const Epilogue& epilogue, ThreadPool* pool) {
+  check_cols(K, w);
+  if (M <= 0) return;
+  if (is_quantized(w.format())) {
+    thread_local QuantizedActivations scratch;
+    scratch.quantize(x, M, K);
+    matmul(scratch, w, y, epilogue, pool);
+    return;
+  }
+  run(prepared_float(x, M, K, w), w, y, epilogue, pool);
+}
+
+void matmul_row_groups(const float* x, int64_t M, int64_t K, const PackedWeight& w,
+                       std::span<const int64_t> groups, float* y, ThreadPool* pool) {
+  check_cols(K, w);
+  if (M <= 0 || groups.empty()) return;
+  if (is_quantized(w.format())) {
+    thread_local QuantizedActivations scratch;
+    scratch.quantize(x, M, K);
+    matmul_row_groups(scratch, w, groups, y, pool);
+    return;
+  }
+  run_row_groups(prepared_float(x, M, K, w), w, groups, y, pool);
+}
+
+void matmul_row_groups(const QuantizedActivations& x, const PackedWeight& w,
+                       std::span<const int64_t> groups, float* y, ThreadPool* pool) {
+  const PreparedActivations a = prepared(x, w);
+  if (a.rows <= 0 || groups.empty()) return;
+  run_row_groups(a, w, groups, y, pool);
 }
 
 void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
             const Epilogue& epilogue, ThreadPool* pool) {
-  if (!is_quantized(w.format())) {
-    throw Error(std::string("matmul: quantized activations need a q8_0/q4_0 weight, got ") +
-                format_name(w.format()));
-  }
-  if (x.cols() != w.cols()) {
-    throw Error("matmul: activations have " + std::to_string(x.cols()) + " columns, weight has " +
-                std::to_string(w.cols()));
-  }
-  if (x.rows() <= 0) return;
-  PreparedActivations a;
-  a.rows = x.rows();
-  a.K = x.cols();
-  a.blocks = x.blocks();
-  a.q = x.q();
-  a.d = x.scales();
-  a.sum = x.sums();
+  const PreparedActivations a = prepared(x, w);
+  if (a.rows <= 0) return;
   run(a, w, y, epilogue, pool);
 }
 

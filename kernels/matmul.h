@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "kernels/formats.h"
@@ -84,6 +85,14 @@ struct Epilogue {
 // f32 activations; q8_0/q4_0 weights quantize x on the fly (into a per-thread buffer).
 void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
             const Epilogue& epilogue = {}, ThreadPool* pool = nullptr);
+// Only some groups of 16 weight rows (a sparse lm_head): y [M, 16 * groups.size()] gets, at
+// column 16 i + r, output row 16 groups[i] + r of x·W^T (rows past N are 0), bit for bit what
+// matmul() computes for that row. groups may come in any order; each must be < ceil(N / 16).
+void matmul_row_groups(const float* x, int64_t M, int64_t K, const PackedWeight& w,
+                       std::span<const int64_t> groups, float* y, ThreadPool* pool = nullptr);
+void matmul_row_groups(const QuantizedActivations& x, const PackedWeight& w,
+                       std::span<const int64_t> groups, float* y, ThreadPool* pool = nullptr);
+
 // Pre-quantized activations, for q8_0/q4_0 weights.
 void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
             const Epilogue& epilogue = {}, ThreadPool* pool = nullptr);

@@ -166,6 +166,10 @@ struct SimdOps {
   static void attention(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
                         float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
                         float scale, bool causal, int64_t q_pos0) {
+    if (n_q >= kBlockQueries && head_dim % W == 0 && head_dim <= kMaxBlockedHeadDim) {
+      attention_blocked(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale, causal, q_pos0);
+      return;
+    }
     constexpr int64_t kKeyTile = 64;
     alignas(64) float scores[kKeyTile];
     thread_local std::vector<float> acc_buf;
@@ -203,6 +207,136 @@ struct SimdOps {
       float* oi = out + i * out_stride;
       const float inv = visible > 0 ? 1.0f / running_sum : 0.0f;
       for (int64_t d = 0; d < head_dim; ++d) oi[d] = acc[d] * inv;
+    }
+  }
+
+  // Many queries (the ViT, prefill): register tiles of kBlockQueries queries x kBlockKeys keys,
+  // the same online softmax per key tile. K is transposed once per call into tiles of
+  // [head_dim][kBlockKeys], so a score tile is a set of FMA chains over head_dim (one broadcast
+  // query element times a vector of keys) with no horizontal sums; the value update streams rows
+  // of V against broadcast probabilities into the output rows, kept in registers per chunk.
+  static constexpr int64_t kBlockQueries = 4;
+  static constexpr int64_t kBlockVectors = 4;
+  static constexpr int64_t kBlockKeys = kBlockVectors * W;
+  static constexpr int64_t kMaxBlockedHeadDim = 256;
+
+  static void attention_blocked(const float* q, int64_t q_stride, const float* k, const float* v,
+                                int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
+                                int64_t head_dim, float scale, bool causal, int64_t q_pos0) {
+    constexpr int64_t QB = kBlockQueries, NV = kBlockVectors, KB = kBlockKeys;
+    const int64_t hd = head_dim;
+    const int64_t tiles = (n_k + KB - 1) / KB;
+    thread_local std::vector<float> kt_buf;  // [tiles][head_dim][KB], zero past n_k
+    if (kt_buf.size() < size_t(tiles * hd * KB)) kt_buf.resize(size_t(tiles * hd * KB));
+    float* kt = kt_buf.data();
+    for (int64_t t = 0; t < tiles; ++t) {
+      float* tile = kt + t * hd * KB;
+      for (int64_t c = 0; c < KB; ++c) {
+        const int64_t j = t * KB + c;
+        if (j < n_k) {
+          for (int64_t d = 0; d < hd; ++d) tile[d * KB + c] = k[j * kv_stride + d];
+        } else {
+          for (int64_t d = 0; d < hd; ++d) tile[d * KB + c] = 0.0f;
+        }
+      }
+    }
+    alignas(64) float lane_index[W];
+    for (int64_t i = 0; i < W; ++i) lane_index[i] = float(i);
+    const B lanes = B::load_aligned(lane_index);
+    const B neg_inf(-std::numeric_limits<float>::infinity());
+    alignas(64) float o[QB * kMaxBlockedHeadDim];  // [QB, head_dim], unnormalised
+    alignas(64) float p[QB][KB];                   // probabilities of the current key tile
+    for (int64_t i0 = 0; i0 < n_q; i0 += QB) {
+      const int64_t rows = std::min(QB, n_q - i0);
+      const float* qr[QB];
+      int64_t last_key[QB];  // last visible key of each row
+      for (int64_t r = 0; r < QB; ++r) {
+        const int64_t i = std::min(i0 + r, n_q - 1);  // rows past n_q repeat the last one
+        qr[r] = q + i * q_stride;
+        last_key[r] = causal ? std::min(n_k, q_pos0 + i + 1) - 1 : n_k - 1;
+      }
+      const int64_t key_end = *std::max_element(last_key, last_key + QB) + 1;
+      float row_max[QB], row_sum[QB], correction[QB];
+      for (int64_t r = 0; r < QB; ++r) {
+        row_max[r] = -std::numeric_limits<float>::infinity();
+        row_sum[r] = 0.0f;
+      }
+      std::fill(o, o + QB * hd, 0.0f);
+      for (int64_t t = 0; t * KB < key_end; ++t) {
+        const int64_t j0 = t * KB;
+        const float* tile = kt + t * hd * KB;
+        B s[QB][NV];
+        for (int64_t r = 0; r < QB; ++r) {
+          for (int64_t c = 0; c < NV; ++c) s[r][c] = B(0.0f);
+        }
+        for (int64_t d = 0; d < hd; ++d) {
+          B kv[NV];
+          for (int64_t c = 0; c < NV; ++c) kv[c] = B::load_unaligned(tile + d * KB + c * W);
+          for (int64_t r = 0; r < QB; ++r) {
+            const B qb(qr[r][d]);
+            for (int64_t c = 0; c < NV; ++c) s[r][c] = xsimd::fma(qb, kv[c], s[r][c]);
+          }
+        }
+        const bool needs_mask = j0 + KB - 1 > *std::min_element(last_key, last_key + QB);
+        for (int64_t r = 0; r < QB; ++r) {
+          B m = neg_inf;
+          for (int64_t c = 0; c < NV; ++c) {
+            s[r][c] = s[r][c] * B(scale);
+            if (needs_mask) {
+              const B index = lanes + B(float(j0 + c * W));
+              s[r][c] = xsimd::select(index <= B(float(last_key[r])), s[r][c], neg_inf);
+            }
+            m = xsimd::max(m, s[r][c]);
+          }
+          const float new_max = std::max(row_max[r], xsimd::reduce_max(m));
+          correction[r] = std::exp(row_max[r] - new_max);
+          B sum(0.0f);
+          for (int64_t c = 0; c < NV; ++c) {
+            const B e = xsimd::exp(s[r][c] - B(new_max));
+            e.store_aligned(&p[r][c * W]);
+            sum += e;
+          }
+          row_sum[r] = row_sum[r] * correction[r] + xsimd::reduce_add(sum);
+          row_max[r] = new_max;
+        }
+        const int64_t keys = std::min(KB, key_end - j0);
+        int64_t dc = 0;
+        for (; dc + NV * W <= hd; dc += NV * W) accumulate_values<NV>(v, kv_stride, j0, keys, dc, p, correction, o, hd);
+        switch ((hd - dc) / W) {
+          case 1: accumulate_values<1>(v, kv_stride, j0, keys, dc, p, correction, o, hd); break;
+          case 2: accumulate_values<2>(v, kv_stride, j0, keys, dc, p, correction, o, hd); break;
+          case 3: accumulate_values<3>(v, kv_stride, j0, keys, dc, p, correction, o, hd); break;
+          default: break;
+        }
+      }
+      for (int64_t r = 0; r < rows; ++r) {
+        const B inv(1.0f / row_sum[r]);
+        float* oi = out + (i0 + r) * out_stride;
+        for (int64_t d = 0; d < hd; d += W) (B::load_aligned(o + r * hd + d) * inv).store_unaligned(oi + d);
+      }
+    }
+  }
+
+  // o[r, dc .. dc + C*W) = o * correction[r] + sum over the tile's keys of p[r][j] v[j0 + j].
+  template <int64_t C>
+  static void accumulate_values(const float* v, int64_t kv_stride, int64_t j0, int64_t keys, int64_t dc,
+                                const float (*p)[kBlockKeys], const float* correction, float* o, int64_t hd) {
+    B acc[kBlockQueries][C];
+    for (int64_t r = 0; r < kBlockQueries; ++r) {
+      const B corr(correction[r]);
+      for (int64_t c = 0; c < C; ++c) acc[r][c] = B::load_aligned(o + r * hd + dc + c * W) * corr;
+    }
+    for (int64_t j = 0; j < keys; ++j) {
+      const float* vj = v + (j0 + j) * kv_stride + dc;
+      B vv[C];
+      for (int64_t c = 0; c < C; ++c) vv[c] = B::load_unaligned(vj + c * W);
+      for (int64_t r = 0; r < kBlockQueries; ++r) {
+        const B pb(p[r][j]);
+        for (int64_t c = 0; c < C; ++c) acc[r][c] = xsimd::fma(pb, vv[c], acc[r][c]);
+      }
+    }
+    for (int64_t r = 0; r < kBlockQueries; ++r) {
+      for (int64_t c = 0; c < C; ++c) acc[r][c].store_aligned(o + r * hd + dc + c * W);
     }
   }
 

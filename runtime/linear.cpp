@@ -1,6 +1,8 @@
 #include "runtime/linear.h"
 
+#include <algorithm>
 #include <cstring>
+#include <vector>
 
 #include "kernels/ops.h"
 #include "taihri/error.h"
@@ -71,6 +73,46 @@ void Linear::run(LinearInput& x, float* y, kernels::ThreadPool* pool,
     kernels::matmul(x.quantized(), packed_, y, epilogue, pool);
   } else {
     kernels::matmul(x.data(), x.rows(), in_, packed_, y, epilogue, pool);
+  }
+}
+
+void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
+                      kernels::ThreadPool* pool) const {
+  if (x.cols() != in_ || x.rows() != 1) {
+    throw Error("sparse linear rows need one input row of " + std::to_string(in_) + " columns");
+  }
+  for (int32_t id : ids) {
+    if (id < 0 || id >= out_) throw Error("output row " + std::to_string(id) + " is out of range");
+  }
+  if (!packed()) {
+    for (size_t i = 0; i < ids.size(); ++i) {
+      kernels::matmul_f32(x.data(), f32_ + int64_t(ids[i]) * in_, bias_ ? bias_ + ids[i] : nullptr,
+                          y + i, 1, 1, in_);
+    }
+    return;
+  }
+  using kernels::kGroupRows;
+  thread_local std::vector<int64_t> groups;
+  thread_local std::vector<float> rows;
+  groups.clear();
+  for (int32_t id : ids) groups.push_back(id / kGroupRows);
+  std::sort(groups.begin(), groups.end());
+  groups.erase(std::unique(groups.begin(), groups.end()), groups.end());
+  const bool quantized = packed_.format() == kernels::WeightFormat::Q8_0 ||
+                         packed_.format() == kernels::WeightFormat::Q4_0;
+  if (2 * int64_t(groups.size()) > kernels::row_groups(out_)) {
+    rows.resize(size_t(out_));
+    run(x, rows.data(), pool);
+    for (size_t i = 0; i < ids.size(); ++i) y[i] = rows[size_t(ids[i])];
+    return;
+  }
+  rows.resize(groups.size() * kGroupRows);
+  if (quantized) kernels::matmul_row_groups(x.quantized(), packed_, groups, rows.data(), pool);
+  else kernels::matmul_row_groups(x.data(), 1, in_, packed_, groups, rows.data(), pool);
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const int64_t g = int64_t(std::lower_bound(groups.begin(), groups.end(), ids[i] / kGroupRows) - groups.begin());
+    const float v = rows[size_t(g * kGroupRows + ids[i] % kGroupRows)];
+    y[i] = bias_ ? v + bias_[ids[i]] : v;
   }
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 
 #include "kernels/matmul.h"
@@ -41,6 +42,12 @@ class Linear {
   // y[rows, out] = act(x · Wᵀ + bias); `act` is None, GeluTanh, GeluErf or Silu.
   void run(LinearInput& x, float* y, kernels::ThreadPool* pool,
            kernels::Activation act = kernels::Activation::None) const;
+
+  // y[i] = output `ids[i]` of act-free x · Wᵀ + bias for a single input row, bit for bit the
+  // value run() gives it; only the weight rows (groups of 16 when packed) holding those ids are
+  // read, unless they are more than half of the matrix. For a sparse lm_head.
+  void run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
+                kernels::ThreadPool* pool) const;
 
   int64_t out() const { return out_; }
   int64_t in() const { return in_; }

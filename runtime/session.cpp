@@ -85,9 +85,10 @@ struct Session::Impl {
   explicit Impl(ModelFile f) : file(std::move(f)) {}
 
   Result run(const Request& request);
-  std::vector<int64_t> decode_constrained(std::span<const int64_t> prompt, std::vector<float> logits,
-                                          const std::vector<int>& joints, const RequestOptions& options,
-                                          int64_t max_new_tokens, float penalty, Timings& timings);
+  std::vector<int64_t> decode_constrained(std::span<const int64_t> prompt, const VisionFeatures& image,
+                                          const RopeIndex& rope, const std::vector<int>& joints,
+                                          const RequestOptions& options, int64_t max_new_tokens, float penalty,
+                                          Timings& timings);
 };
 
 Session::Session(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -206,25 +207,25 @@ Result Session::Impl::run(const Request& request) {
   float penalty = float(options.repetition_penalty < 0 ? config.generation.repetition_penalty : options.repetition_penalty);
   if (!(penalty > 0) || !std::isfinite(penalty)) throw Error("the repetition penalty must be positive");
 
-  auto t_prefill = Clock::now();
   text->truncate(0);
   RopeIndex rope = get_rope_index(ids, std::span(&grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id);
-  std::vector<float> logits = text->prefill(ids, &features, rope);
-  result.timings.prefill_ms = ms_since(t_prefill);
-
-  auto t_decode = Clock::now();
   std::vector<int64_t> generated;
   if (options.constrained) {
-    generated = decode_constrained(ids, std::move(logits), joints, options, max_new, penalty, result.timings);
+    // The prefill is the first pass of the constrained decoder (its logits can be sparse too).
+    generated = decode_constrained(ids, features, rope, joints, options, max_new, penalty, result.timings);
   } else {
+    auto t_prefill = Clock::now();
+    std::vector<float> logits = text->prefill(ids, &features, rope);
+    result.timings.prefill_ms = ms_since(t_prefill);
+    auto t_decode = Clock::now();
     GenerateOptions g;
     g.max_new_tokens = max_new;
     g.repetition_penalty = penalty;
     g.stop_ids = config.generation.eos_token_ids;
     generated = generate_greedy(*text, ids, std::move(logits), g).tokens;
     result.timings.forward_passes = int64_t(generated.size()) - 1;
+    result.timings.decode_ms = ms_since(t_decode);
   }
-  result.timings.decode_ms = ms_since(t_decode);
   result.timings.generated_tokens = int64_t(generated.size());
 
   std::vector<int32_t> out_ids(generated.begin(), generated.end());
@@ -234,13 +235,35 @@ Result Session::Impl::run(const Request& request) {
   return result;
 }
 
-// Greedy decoding under the TAIHRI grammar. Each step picks the best allowed id of the
-// penalised logits; a run of forced tokens (the grammar allows one continuation) is appended
-// without choosing and, with jump_forward, fed to the decoder in one batched pass together with
-// the token chosen before it.
-std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> prompt, std::vector<float> logits,
-                                                       const std::vector<int>& joints, const RequestOptions& options,
-                                                       int64_t max_new_tokens, float penalty, Timings& timings) {
+namespace {
+
+// The prompt's positions followed by `extra` text tokens (one position each, on all three axes).
+RopeIndex extended_rope(const RopeIndex& prompt, int64_t extra) {
+  RopeIndex r;
+  r.length = prompt.length + extra;
+  r.rope_delta = prompt.rope_delta;
+  r.positions.resize(size_t(3 * r.length));
+  for (int axis = 0; axis < 3; ++axis) {
+    std::copy_n(prompt.positions.begin() + axis * prompt.length, prompt.length,
+                r.positions.begin() + axis * r.length);
+    for (int64_t i = 0; i < extra; ++i) {
+      r.positions[size_t(axis * r.length + prompt.length + i)] = prompt.length + i + prompt.rope_delta;
+    }
+  }
+  return r;
+}
+
+}  // namespace
+
+// Greedy decoding under the TAIHRI grammar, from the prefill on. Each step picks the best allowed
+// id of the penalised logits; a run of forced tokens (the grammar allows one continuation) is
+// appended without choosing and, with jump_forward, fed to the decoder in one batched pass
+// together with the token chosen before it. Each pass already knows the set the next choice is
+// made from, so with sparse_logits its lm_head computes only those rows.
+std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> prompt, const VisionFeatures& image,
+                                                       const RopeIndex& prompt_rope, const std::vector<int>& joints,
+                                                       const RequestOptions& options, int64_t max_new_tokens,
+                                                       float penalty, Timings& timings) {
   grammar::Request g;
   g.joints = joints;
   g.any_order = options.any_order;
@@ -249,8 +272,20 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
   grammar::GrammarState state(grammar, g);
   std::unordered_set<int64_t> seen(prompt.begin(), prompt.end());
   std::vector<int64_t> out;
-  const int64_t delta = text->rope_delta();
-  auto feed = [&](std::span<const int64_t> tokens) {
+  const int64_t delta = prompt_rope.rope_delta;
+  // Runs tokens through the decoder; the logits of the last one are then those of `allowed`
+  // (index i holds allowed.ids[i]), or the whole vocabulary.
+  std::span<const float> logits;
+  bool sparse = false;
+  auto pass = [&](std::span<const int64_t> tokens, const VisionFeatures* img, const RopeIndex& r,
+                  const grammar::Allowed& allowed) {
+    TextSession::LogitRequest want;
+    sparse = options.sparse_logits && !allowed.dense;
+    if (sparse) want.only_ids = allowed.ids;
+    timings.sparse_heads += sparse;
+    logits = text->run(tokens, img, r, want);
+  };
+  auto feed = [&](std::span<const int64_t> tokens, const grammar::Allowed& allowed) {
     RopeIndex r;
     r.length = int64_t(tokens.size());
     r.rope_delta = delta;
@@ -260,7 +295,7 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
       for (int axis = 0; axis < 3; ++axis) r.positions[size_t(axis * r.length + i)] = p;
     }
     ++timings.forward_passes;
-    logits = text->prefill(tokens, nullptr, r);
+    pass(tokens, nullptr, r, allowed);
   };
   // Tokens appended since the last forward pass: a sampled token and the forced run after it go
   // through the decoder together.
@@ -271,23 +306,51 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
     seen.insert(id);
     pending.push_back(id);
   };
+  // Token-by-token feeding (no jump-forward): each pass but the last only needs the logit of the
+  // forced token after it.
+  std::vector<int32_t> next_forced(1);
+  auto feed_one_by_one = [&](const grammar::Allowed& allowed) {
+    for (size_t i = 0; i + 1 < pending.size(); ++i) {
+      next_forced[0] = int32_t(pending[i + 1]);
+      feed(std::span(&pending[i], 1), {next_forced, false});
+    }
+    feed(std::span(&pending.back(), 1), allowed);
+  };
+  auto t_prefill = Clock::now();
+  bool prefilled = false;
+  auto t_decode = Clock::now();
   while (!state.finished()) {
     std::vector<int32_t> forced(state.forced().begin(), state.forced().end());
     for (int32_t id : forced) append(id);
     if (state.finished()) break;
-    if (!pending.empty()) {
-      if (options.jump_forward) {
-        feed(pending);
+    const grammar::Allowed allowed = state.allowed();
+    if (!prefilled) {
+      if (pending.empty()) {
+        pass(prompt, &image, prompt_rope, allowed);
+      } else if (options.jump_forward) {
+        // The prompt and the tokens forced before the first choice in one pass.
+        std::vector<int64_t> first(prompt.begin(), prompt.end());
+        first.insert(first.end(), pending.begin(), pending.end());
+        pass(first, &image, extended_rope(prompt_rope, int64_t(pending.size())), allowed);
       } else {
-        for (int64_t id : pending) feed(std::span(&id, 1));
+        next_forced[0] = int32_t(pending[0]);
+        pass(prompt, &image, prompt_rope, {next_forced, false});
+        feed_one_by_one(allowed);
       }
       pending.clear();
+      prefilled = true;
+      timings.prefill_ms = ms_since(t_prefill);
+      t_decode = Clock::now();
+    } else if (!pending.empty()) {
+      if (options.jump_forward) feed(pending, allowed);
+      else feed_one_by_one(allowed);
+      pending.clear();
     }
-    grammar::Allowed allowed = state.allowed();
     int32_t best = -1;
     float best_score = -INFINITY;
-    for (int32_t id : allowed.ids) {
-      float s = logits[size_t(id)];
+    for (size_t i = 0; i < allowed.ids.size(); ++i) {
+      const int32_t id = allowed.ids[i];
+      float s = logits[sparse ? i : size_t(id)];
       if (penalty != 1.0f && seen.count(id)) s = penalised(s, penalty);
       if (best < 0 || s > best_score) {
         best = id;
@@ -296,6 +359,8 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
     }
     append(best);
   }
+  if (!prefilled) throw Error("the grammar finished before the first choice");
+  timings.decode_ms = ms_since(t_decode);
   return out;
 }
 

@@ -183,8 +183,26 @@ void TextSession::truncate(int64_t length) {
   cache_len_ = length;
 }
 
+namespace {
+
+// v.data() with room for n values; v only grows.
+template <class T>
+T* at_least(std::vector<T>& v, int64_t n) {
+  if (v.size() < size_t(n)) v.resize(size_t(n));
+  return v.data();
+}
+
+}  // namespace
+
 std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const VisionFeatures* image,
                                         const RopeIndex& rope, int64_t logit_rows,
+                                        TextTrace* trace) {
+  const std::span<const float> logits = run(ids, image, rope, {logit_rows, {}}, trace);
+  return std::vector<float>(logits.begin(), logits.end());
+}
+
+std::span<const float> TextSession::run(std::span<const int64_t> ids, const VisionFeatures* image,
+                                        const RopeIndex& rope, const LogitRequest& want,
                                         TextTrace* trace) {
   const int64_t n = int64_t(ids.size());
   const int64_t d = config_.hidden_size;
@@ -192,16 +210,20 @@ std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const Visi
   if (rope.length != n || int64_t(rope.positions.size()) != 3 * n) {
     throw Error("prefill positions do not cover the " + std::to_string(n) + " tokens");
   }
-  if (logit_rows < 1 || logit_rows > n) {
+  if (want.rows < 1 || want.rows > n) {
     throw Error("prefill logit_rows must be within 1.." + std::to_string(n));
   }
+  if (!want.only_ids.empty() && want.rows != 1) {
+    throw Error("sparse logits are for the last token only");
+  }
   // Qwen3VLModel.forward: embed_tokens, then masked_scatter of the image embeds at the pads.
-  std::vector<float> hidden(size_t(n * d));  // [n, hidden]
-  std::vector<int64_t> image_rows;
+  float* hidden = at_least(buffers_.hidden, n * d);  // [n, hidden]
+  std::vector<int64_t>& image_rows = buffers_.image_rows;
+  image_rows.clear();
   for (int64_t i = 0; i < n; ++i) {
     const int64_t id = ids[size_t(i)];
     if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
-    embed(id, hidden.data() + i * d);
+    embed(id, hidden + i * d);
     if (id == tokens_.image_token_id) image_rows.push_back(i);
   }
   const int64_t image_tokens = image ? image->tokens : 0;
@@ -219,23 +241,23 @@ std::vector<float> TextSession::prefill(std::span<const int64_t> ids, const Visi
       throw Error("more DeepStack features than text layers");
     }
     for (size_t k = 0; k < image_rows.size(); ++k) {
-      std::copy_n(image->image_embeds.data() + k * d, d, hidden.data() + image_rows[k] * d);
+      std::copy_n(image->image_embeds.data() + k * d, d, hidden + image_rows[k] * d);
     }
   }
-  if (trace) trace->inputs_embeds = hidden;
+  if (trace) trace->inputs_embeds.assign(hidden, hidden + n * d);
   rope_delta_ = rope.rope_delta;
-  return forward(hidden, n, rope.positions, image_rows, image, logit_rows, trace);
+  return forward(n, rope.positions, image_rows, image, want, trace);
 }
 
 std::vector<float> TextSession::decode_step(int64_t id) {
-  const int64_t d = config_.hidden_size;
-  if (id < 0 || id >= vocab_) throw Error("token id " + std::to_string(id) + " is out of range");
-  std::vector<float> hidden(static_cast<size_t>(d));  // [1, hidden]
-  embed(id, hidden.data());
   // Qwen3VLModel.forward (cached step): position = cache_position + rope_deltas on all axes.
   const int64_t pos = cache_len_ + rope_delta_;
-  const std::vector<int64_t> positions = {pos, pos, pos};
-  return forward(hidden, 1, positions, {}, nullptr, 1, nullptr);
+  RopeIndex rope;
+  rope.length = 1;
+  rope.rope_delta = rope_delta_;
+  rope.positions = {pos, pos, pos};
+  const std::span<const float> logits = run(std::span(&id, 1), nullptr, rope, {1, {}});
+  return std::vector<float>(logits.begin(), logits.end());
 }
 
 void TextSession::attention(const Layer& layer, int64_t index, LinearInput& normed, int64_t n,
@@ -245,9 +267,9 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   const int64_t kv_heads = config_.num_key_value_heads;
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
-  std::vector<float> q(size_t(n * q_dim_));  // [n, heads * head_dim]
-  layer.q_proj.run(normed, q.data(), pool_);
-  kernels::rmsnorm(q.data(), layer.q_norm, q.data(), n * heads, hd, eps);
+  float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
+  layer.q_proj.run(normed, q, pool_);
+  kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
   std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
   std::vector<float>& v_cache = v_cache_[size_t(index)];
   const int64_t past = cache_len_;
@@ -261,20 +283,20 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   // apply_rotary_pos_emb.
   for (int64_t i = 0; i < n; ++i) {
     for (int64_t h = 0; h < heads; ++h) {
-      kernels::rope_rotate_half(q.data() + i * q_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+      kernels::rope_rotate_half(q + i * q_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
     }
     for (int64_t h = 0; h < kv_heads; ++h) {
       kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
     }
   }
   // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
-  std::vector<float> attn(size_t(n * q_dim_));  // [n, heads * head_dim]
+  float* attn = at_least(buffers_.attn, n * q_dim_);  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
   auto head = [&](int64_t h) {
     const int64_t g = h / group;
-    kernels::attention_f32(q.data() + h * hd, q_dim_, k_cache.data() + g * hd,
-                           v_cache.data() + g * hd, kv_dim_, attn.data() + h * hd, q_dim_, n,
+    kernels::attention_f32(q + h * hd, q_dim_, k_cache.data() + g * hd,
+                           v_cache.data() + g * hd, kv_dim_, attn + h * hd, q_dim_, n,
                            past + n, hd, scale, true, past);
   };
   if (pool_) {
@@ -282,70 +304,72 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   } else {
     for (int64_t h = 0; h < heads; ++h) head(h);
   }
-  LinearInput attn_in;
-  attn_in.set(attn.data(), n, q_dim_);
-  layer.o_proj.run(attn_in, out, pool_);
+  buffers_.attn_in.set(attn, n, q_dim_);
+  layer.o_proj.run(buffers_.attn_in, out, pool_);
 }
 
-std::vector<float> TextSession::forward(std::vector<float>& hidden, int64_t n,
-                                        std::span<const int64_t> positions,
-                                        const std::vector<int64_t>& image_rows,
-                                        const VisionFeatures* image, int64_t logit_rows,
-                                        TextTrace* trace) {
+std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> positions,
+                                            const std::vector<int64_t>& image_rows,
+                                            const VisionFeatures* image, const LogitRequest& want,
+                                            TextTrace* trace) {
   const int64_t d = config_.hidden_size;
   const int64_t hd = config_.head_dim;
   const int64_t inter = config_.intermediate_size;
   const float eps = float(config_.rms_norm_eps);
-  std::vector<float> cos(size_t(n * hd)), sin(size_t(n * hd));  // [n, head_dim]
-  mrope_cos_sin(positions, n, hd, config_.rope_theta, config_.mrope_section, cos.data(),
-                sin.data());
+  Buffers& b = buffers_;
+  float* hidden = b.hidden.data();               // [n, hidden]
+  float* cos = at_least(b.cos, n * hd);          // [n, head_dim]
+  float* sin = at_least(b.sin, n * hd);
+  mrope_cos_sin(positions, n, hd, config_.rope_theta, config_.mrope_section, cos, sin);
   if (trace) {
-    trace->rope_cos = cos;
-    trace->rope_sin = sin;
+    trace->rope_cos.assign(cos, cos + n * hd);
+    trace->rope_sin.assign(sin, sin + n * hd);
     trace->layer_out.clear();
     trace->layer_after_deepstack.clear();
   }
-  std::vector<float> normed(size_t(n * d));    // [n, hidden]
-  std::vector<float> branch(size_t(n * d));    // [n, hidden]
-  std::vector<float> gate(size_t(n * inter));  // [n, intermediate]
-  std::vector<float> up(size_t(n * inter));    // [n, intermediate]
-  LinearInput normed_in, inner_in;
+  float* normed = at_least(b.normed, n * d);     // [n, hidden]
+  float* branch = at_least(b.branch, n * d);     // [n, hidden]
+  float* gate = at_least(b.gate, n * inter);     // [n, intermediate]
+  float* up = at_least(b.up, n * inter);         // [n, intermediate]
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
-    kernels::rmsnorm(hidden.data(), layer.input_norm, normed.data(), n, d, eps);
-    normed_in.set(normed.data(), n, d);
-    attention(layer, int64_t(l), normed_in, n, cos.data(), sin.data(), branch.data());
-    kernels::add_inplace(hidden.data(), branch.data(), n * d);
-    kernels::rmsnorm(hidden.data(), layer.post_norm, normed.data(), n, d, eps);
-    normed_in.set(normed.data(), n, d);
-    layer.gate_proj.run(normed_in, gate.data(), pool_);
-    layer.up_proj.run(normed_in, up.data(), pool_);
-    kernels::silu_mul(gate.data(), up.data(), gate.data(), n * inter);
-    inner_in.set(gate.data(), n, inter);
-    layer.down_proj.run(inner_in, branch.data(), pool_);
-    kernels::add_inplace(hidden.data(), branch.data(), n * d);
-    if (trace) trace->layer_out.push_back(hidden);
+    kernels::rmsnorm(hidden, layer.input_norm, normed, n, d, eps);
+    b.normed_in.set(normed, n, d);
+    attention(layer, int64_t(l), b.normed_in, n, cos, sin, branch);
+    kernels::add_inplace(hidden, branch, n * d);
+    kernels::rmsnorm(hidden, layer.post_norm, normed, n, d, eps);
+    b.normed_in.set(normed, n, d);
+    layer.gate_proj.run(b.normed_in, gate, pool_);
+    layer.up_proj.run(b.normed_in, up, pool_);
+    kernels::silu_mul(gate, up, gate, n * inter);
+    b.inner_in.set(gate, n, inter);
+    layer.down_proj.run(b.inner_in, branch, pool_);
+    kernels::add_inplace(hidden, branch, n * d);
+    if (trace) trace->layer_out.emplace_back(hidden, hidden + n * d);
     // Qwen3VLTextModel._deepstack_process: feature l added at the image positions after layer l.
     if (image && l < image->deepstack.size()) {
       const std::vector<float>& feature = image->deepstack[l];  // [image tokens, hidden]
       for (size_t k = 0; k < image_rows.size(); ++k) {
-        kernels::add_inplace(hidden.data() + image_rows[k] * d, feature.data() + k * d, d);
+        kernels::add_inplace(hidden + image_rows[k] * d, feature.data() + k * d, d);
       }
-      if (trace) trace->layer_after_deepstack.push_back(hidden);
+      if (trace) trace->layer_after_deepstack.emplace_back(hidden, hidden + n * d);
     }
   }
   cache_len_ += n;
-  // Final norm, then lm_head over the rows whose logits are wanted.
-  const int64_t first = trace ? 0 : n - logit_rows;
-  kernels::rmsnorm(hidden.data() + first * d, final_norm_, normed.data() + first * d, n - first, d,
-                   eps);
-  if (trace) trace->final_hidden = normed;
-  std::vector<float> logits(size_t(logit_rows * vocab_));  // [logit_rows, vocab]
-  LinearInput head_in;
-  head_in.set(normed.data() + (n - logit_rows) * d, logit_rows, d);
-  lm_head_.run(head_in, logits.data(), pool_);
-  return logits;
+  // Final norm, then lm_head over the rows (or only the ids) whose logits are wanted.
+  const int64_t first = trace ? 0 : n - want.rows;
+  kernels::rmsnorm(hidden + first * d, final_norm_, normed + first * d, n - first, d, eps);
+  if (trace) trace->final_hidden.assign(normed, normed + n * d);
+  b.head_in.set(normed + (n - want.rows) * d, want.rows, d);
+  if (!want.only_ids.empty()) {
+    float* logits = at_least(b.logits, int64_t(want.only_ids.size()));
+    lm_head_.run_rows(b.head_in, want.only_ids, logits, pool_);
+    return {logits, want.only_ids.size()};
+  }
+  float* logits = at_least(b.logits, want.rows * vocab_);  // [rows, vocab]
+  lm_head_.run(b.head_in, logits, pool_);
+  return {logits, size_t(want.rows * vocab_)};
 }
 
 }  // namespace taihri

@@ -63,6 +63,20 @@ class TextSession {
   // Returns [vocab] logits.
   std::vector<float> decode_step(int64_t id);
 
+  // Which logits a pass computes: every vocabulary row of the last `rows` ids, or, when `only_ids`
+  // is not empty, just those ids of the last one (a sparse lm_head: only the weight rows that hold
+  // them are read; each value is bit for bit the dense one).
+  struct LogitRequest {
+    int64_t rows = 1;
+    std::span<const int32_t> only_ids;
+  };
+  // prefill() without copies: the logits ([rows, vocab], or [only_ids.size()]) stay in a buffer
+  // of the session, valid until the next pass. Decoding through this allocates nothing once the
+  // buffers have seen the largest pass.
+  std::span<const float> run(std::span<const int64_t> ids, const VisionFeatures* image,
+                             const RopeIndex& rope, const LogitRequest& want,
+                             TextTrace* trace = nullptr);
+
   int64_t cache_len() const { return cache_len_; }
   int64_t rope_delta() const { return rope_delta_; }
   int64_t vocab_size() const { return vocab_; }
@@ -88,14 +102,24 @@ class TextSession {
     Linear down_proj;                   // [hidden, intermediate]
   };
 
-  // Runs n tokens whose embeddings are in `hidden` ([n, hidden], overwritten) at positions
-  // [3, n]; adds deepstack[l] rows at `image_rows` after layer l. Returns [logit_rows, vocab].
-  std::vector<float> forward(std::vector<float>& hidden, int64_t n,
-                             std::span<const int64_t> positions,
-                             const std::vector<int64_t>& image_rows, const VisionFeatures* image,
-                             int64_t logit_rows, TextTrace* trace);
+  // Runs n tokens whose embeddings are in buffers_.hidden ([n, hidden], overwritten) at
+  // positions [3, n]; adds deepstack[l] rows at `image_rows` after layer l.
+  std::span<const float> forward(int64_t n, std::span<const int64_t> positions,
+                                 const std::vector<int64_t>& image_rows, const VisionFeatures* image,
+                                 const LogitRequest& want, TextTrace* trace);
   void attention(const Layer& layer, int64_t index, LinearInput& normed, int64_t n,
                  const float* cos, const float* sin, float* out);
+
+  // Activations of one pass, grown to the largest pass and reused (shapes for n tokens).
+  struct Buffers {
+    std::vector<float> hidden, normed, branch;  // [n, hidden]
+    std::vector<float> gate, up;                // [n, intermediate]
+    std::vector<float> q, attn;                 // [n, heads * head_dim]
+    std::vector<float> cos, sin;                // [n, head_dim]
+    std::vector<float> logits;                  // [rows, vocab] or [only_ids]
+    std::vector<int64_t> image_rows;
+    LinearInput normed_in, inner_in, attn_in, head_in;
+  };
   void embed(int64_t id, float* out) const;
 
   const Weights& weights_;
@@ -115,6 +139,7 @@ class TextSession {
   std::vector<std::vector<float>> k_cache_, v_cache_;
   int64_t cache_len_ = 0;
   int64_t rope_delta_ = 0;
+  Buffers buffers_;
 };
 
 }  // namespace taihri

@@ -533,11 +533,22 @@ QuantizedAccuracy quantized_accuracy(const std::string& dir, const ModelFile& mo
     throw Error("prompt_top20_ids.npy is not [" + std::to_string(length) + ", k]");
   }
   const std::vector<int64_t> top_ids = top.to_int64();
+  const NpyArray top_logits = read_npy((fs::path(dir) / "prompt_top20_logits.npy").string());
+  if (top_logits.shape != top.shape || top.shape[1] < 2) {
+    throw Error("prompt_top20_logits.npy does not match prompt_top20_ids.npy");
+  }
+  const std::vector<float> golden_top = top_logits.to_float32();
   int64_t agree = 0;
   for (int64_t i = 0; i < length; ++i) {
     const float* row = logits.data() + i * vocab;
     const int64_t argmax = int64_t(std::max_element(row, row + vocab) - row);
-    agree += argmax == top_ids[size_t(i * top.shape[1])];
+    if (argmax == top_ids[size_t(i * top.shape[1])]) {
+      ++agree;
+    } else {
+      const size_t at = size_t(i * top.shape[1]);
+      result.largest_missed_margin =
+          std::max(result.largest_missed_margin, double(golden_top[at] - golden_top[at + 1]));
+    }
   }
   result.positions = length;
   result.top1_agreement = double(agree) / double(length);

@@ -41,6 +41,9 @@ struct QuantizedAccuracy {
   double logits_cosine = 0;  // last-position logits against logits_last.npy
   double top1_agreement = 0;  // share of prompt positions whose argmax is prompt_top20_ids[:, 0]
   int64_t positions = 0;
+  // Largest golden top-1/top-2 logit gap among the positions whose argmax differs: how big an
+  // error the disagreements need (0 when all agree).
+  double largest_missed_margin = 0;
 };
 
 // Same inputs as verify_fixture; `model` is the fixture converted with quantized weights.

@@ -173,11 +173,20 @@ VisionEncoder::VisionEncoder(const Weights& weights)
   }
 }
 
-void VisionEncoder::run_linear(const Linear& l, const float* x, float* y, int64_t rows,
-                               kernels::Activation act) const {
-  LinearInput input;
-  input.set(x, rows, l.in());
-  l.run(input, y, pool_, act);
+namespace {
+
+// v.data() with room for n floats; v only grows.
+float* at_least(std::vector<float>& v, int64_t n) {
+  if (v.size() < size_t(n)) v.resize(size_t(n));
+  return v.data();
+}
+
+}  // namespace
+
+void VisionEncoder::run_linear(const Linear& l, LinearInput& in, const float* x, float* y,
+                               int64_t rows, kernels::Activation act) const {
+  in.set(x, rows, l.in());
+  l.run(in, y, pool_, act);
 }
 
 void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
@@ -187,32 +196,33 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   const int64_t heads = config_.num_heads;
   const float eps = float(config_.layer_norm_eps);
   // Qwen3VLVisionBlock: hidden + attn(norm1(hidden)), then hidden + mlp(norm2(hidden)).
-  std::vector<float> normed(size_t(rows * dim));  // [rows, dim]
-  kernels::layernorm(hidden.data(), b.norm1.weight, b.norm1.bias, normed.data(), rows, dim, eps);
+  BlockBuffers& buf = buffers_;
+  float* normed = at_least(buf.normed, rows * dim);  // [rows, dim]
+  kernels::layernorm(hidden.data(), b.norm1.weight, b.norm1.bias, normed, rows, dim, eps);
   // Qwen3VLVisionAttention: fused qkv, columns [q | k | v], each heads × head_dim.
-  std::vector<float> qkv(size_t(rows * 3 * dim));  // [rows, 3 * dim]
-  run_linear(b.qkv, normed.data(), qkv.data(), rows);
+  float* qkv = at_least(buf.qkv, rows * 3 * dim);  // [rows, 3 * dim]
+  run_linear(b.qkv, buf.normed_in, normed, qkv, rows);
   // apply_rotary_pos_emb_vision on q and k of every head.
   for (int64_t r = 0; r < rows; ++r) {
     for (int64_t part = 0; part < 2; ++part) {
       for (int64_t h = 0; h < heads; ++h) {
-        kernels::rope_rotate_half(qkv.data() + r * 3 * dim + part * dim + h * head_dim_,
+        kernels::rope_rotate_half(qkv + r * 3 * dim + part * dim + h * head_dim_,
                                   cos.data() + r * head_dim_, sin.data() + r * head_dim_,
                                   head_dim_);
       }
     }
   }
   // Non-causal attention inside each frame of each image (the cu_seqlens segments).
-  std::vector<float> attn(size_t(rows * dim));  // [rows, heads * head_dim]
+  float* attn = at_least(buf.attn, rows * dim);  // [rows, heads * head_dim]
   const float scale = float(std::pow(double(head_dim_), -0.5));
   int64_t start = 0;
   for (const PatchGrid& g : grids) {
     for (int64_t f = 0; f < g.t; ++f) {
       const int64_t len = g.h * g.w;
       auto head = [&](int64_t h) {
-        const float* q = qkv.data() + start * 3 * dim + h * head_dim_;
+        const float* q = qkv + start * 3 * dim + h * head_dim_;
         kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim,
-                               attn.data() + start * dim + h * head_dim_, dim, len, len, head_dim_,
+                               attn + start * dim + h * head_dim_, dim, len, len, head_dim_,
                                scale, false, 0);
       };
       if (pool_) {
@@ -223,16 +233,16 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
       start += len;
     }
   }
-  std::vector<float> projected(size_t(rows * dim));  // [rows, dim]
-  run_linear(b.proj, attn.data(), projected.data(), rows);
-  kernels::add_inplace(hidden.data(), projected.data(), rows * dim);
+  float* projected = at_least(buf.projected, rows * dim);  // [rows, dim]
+  run_linear(b.proj, buf.attn_in, attn, projected, rows);
+  kernels::add_inplace(hidden.data(), projected, rows * dim);
   // Qwen3VLVisionMLP: linear_fc2(act(linear_fc1(x))).
-  kernels::layernorm(hidden.data(), b.norm2.weight, b.norm2.bias, normed.data(), rows, dim, eps);
-  std::vector<float> inner(size_t(rows * config_.intermediate_size));  // [rows, intermediate]
-  run_linear(b.fc1, normed.data(), inner.data(), rows,
+  kernels::layernorm(hidden.data(), b.norm2.weight, b.norm2.bias, normed, rows, dim, eps);
+  float* inner = at_least(buf.inner, rows * config_.intermediate_size);  // [rows, intermediate]
+  run_linear(b.fc1, buf.normed_in, normed, inner, rows,
              tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf);
-  run_linear(b.fc2, inner.data(), projected.data(), rows);
-  kernels::add_inplace(hidden.data(), projected.data(), rows * dim);
+  run_linear(b.fc2, buf.inner_in, inner, projected, rows);
+  kernels::add_inplace(hidden.data(), projected, rows * dim);
 }
 
 std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<float>& hidden,
@@ -243,17 +253,17 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
   const int64_t merged = m.fc1.in();
   const int64_t tokens = rows * dim / merged;
   const float eps = float(config_.layer_norm_eps);
-  std::vector<float> normed(hidden.size());  // [tokens, merged] == [rows, dim]
+  BlockBuffers& buf = buffers_;
+  float* normed = at_least(buf.normed, rows * dim);  // [tokens, merged] == [rows, dim]
   if (m.postshuffle_norm) {
-    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed.data(), tokens, merged,
-                       eps);
+    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, tokens, merged, eps);
   } else {
-    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed.data(), rows, dim, eps);
+    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, rows, dim, eps);
   }
-  std::vector<float> inner(size_t(tokens * merged));  // [tokens, merged]
-  run_linear(m.fc1, normed.data(), inner.data(), tokens, kernels::Activation::GeluErf);
+  float* inner = at_least(buf.inner, tokens * merged);  // [tokens, merged]
+  run_linear(m.fc1, buf.normed_in, normed, inner, tokens, kernels::Activation::GeluErf);
   std::vector<float> out(size_t(tokens * m.fc2.out()));  // [tokens, out_hidden]
-  run_linear(m.fc2, inner.data(), out.data(), tokens);
+  run_linear(m.fc2, buf.inner_in, inner, out.data(), tokens);
   return out;
 }
 
@@ -273,7 +283,7 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
   }
   // Qwen3VLVisionPatchEmbed: the Conv3d with kernel = stride is a matmul over each patch row.
   std::vector<float> hidden(size_t(rows * dim));  // [rows, dim]
-  run_linear(patch_embed_, pixel_values, hidden.data(), rows);
+  run_linear(patch_embed_, buffers_.input, pixel_values, hidden.data(), rows);
   if (trace) trace->patch_embed = hidden;
 
   // Qwen3VLVisionModel.forward: hidden + fast_pos_embed_interpolate, then rot_pos_emb.

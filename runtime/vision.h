@@ -81,7 +81,15 @@ class VisionEncoder {
   Linear linear(const std::string& prefix, int64_t out, int64_t in) const;
   Norm norm(const std::string& prefix, int64_t dim) const;
   Merger merger(const std::string& prefix, bool postshuffle_norm) const;
-  void run_linear(const Linear& l, const float* x, float* y, int64_t rows,
+  // Buffers of one block, grown to the largest image seen and then reused, so encoding does not
+  // allocate (and fault in) tens of megabytes per layer. This makes encode() non-reentrant: one
+  // encoder serves one request at a time.
+  struct BlockBuffers {
+    std::vector<float> normed, qkv, attn, projected, inner;
+    LinearInput normed_in, attn_in, inner_in, input;
+  };
+
+  void run_linear(const Linear& l, LinearInput& in, const float* x, float* y, int64_t rows,
                   kernels::Activation act = kernels::Activation::None) const;
   void run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
                  std::span<const PatchGrid> grids, const std::vector<float>& cos,
@@ -101,6 +109,7 @@ class VisionEncoder {
   std::vector<Block> blocks_;
   Merger merger_;
   std::vector<Merger> deepstack_mergers_;
+  mutable BlockBuffers buffers_;
 };
 
 }  // namespace taihri

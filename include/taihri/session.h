@@ -45,6 +45,7 @@ struct RequestOptions {
   bool any_order = false;           // requested joints may come in any order
   bool constrained = true;          // grammar-constrained decoding (false: free text)
   bool jump_forward = true;         // run forced tokens in one batched forward pass
+  bool sparse_logits = true;        // constrained: compute only the allowed lm_head rows
 };
 
 struct Request {
@@ -60,6 +61,7 @@ struct Timings {
   double preprocess_ms = 0, vision_ms = 0, prefill_ms = 0, decode_ms = 0, total_ms = 0;
   int64_t image_tokens = 0, prompt_tokens = 0, generated_tokens = 0;
   int64_t forward_passes = 0;  // decoder invocations after the prefill
+  int64_t sparse_heads = 0;    // passes (the prefill included) whose lm_head ran on allowed rows only
 };
 
 struct Result {

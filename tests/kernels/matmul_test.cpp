@@ -229,6 +229,43 @@ TEST(Matmul, Epilogues) {
   }
 }
 
+TEST(Matmul, RowGroupsEqualTheFullProduct) {
+  IsaGuard guard;
+  ThreadPool pool(2);
+  const int64_t N = 100, K = 70;  // 7 groups, the last one ragged
+  const std::vector<int64_t> groups = {6, 0, 3, 2, 5, 1, 4, 6};  // any order, repeats allowed
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (WeightFormat f : kFormats) {
+      const std::vector<float> wf = random_values(size_t(N * K), 21);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), N, K);
+      for (int64_t M : {int64_t(1), int64_t(3), int64_t(6)}) {
+        const std::vector<float> x = random_values(size_t(M * K), 22);
+        const std::vector<float> full = run_matmul(x, M, w);
+        for (size_t take : {size_t(1), size_t(5), groups.size()}) {
+          const std::span<const int64_t> some(groups.data(), take);
+          const int64_t ld = int64_t(take) * kGroupRows;
+          std::vector<float> got(size_t(M * ld), -1.0f);
+          matmul_row_groups(x.data(), M, K, w, some, got.data(), take > 4 ? &pool : nullptr);
+          for (int64_t m = 0; m < M; ++m) {
+            for (size_t i = 0; i < take; ++i) {
+              for (int64_t r = 0; r < kGroupRows; ++r) {
+                const int64_t n = some[i] * kGroupRows + r;
+                const float want = n < N ? full[size_t(m * N + n)] : 0.0f;
+                ASSERT_EQ(got[size_t(m * ld + int64_t(i) * kGroupRows + r)], want)
+                    << isa_name(isa) << " " << format_name(f) << " M=" << M << " row " << n;
+              }
+            }
+          }
+        }
+      }
+      std::vector<float> x(K), y(kGroupRows);
+      const int64_t past_end = row_groups(N);
+      EXPECT_THROW(matmul_row_groups(x.data(), 1, K, w, std::span(&past_end, 1), y.data()), Error);
+    }
+  }
+}
+
 TEST(Matmul, RejectsBadArguments) {
   const std::vector<float> wf = random_values(40 * 64, 1);
   const PackedWeight w = PackedWeight::quantize(WeightFormat::Q8_0, wf.data(), 40, 64);

@@ -15,6 +15,7 @@
 #include "kernels/ops.h"
 #include "runtime/image.h"
 #include "runtime/linear.h"
+#include "runtime/text.h"
 #include "runtime/verify_fixture.h"
 #include "runtime/weights.h"
 #include "taihri/error.h"
@@ -102,6 +103,43 @@ TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
   EXPECT_THROW(storage_for(TensorRole::kLinear, DType::F16), Error);
 }
 
+// The sparse lm_head of TextSession::run: the allowed ids' logits equal the dense ones bit for
+// bit, for packed q8/q4 heads (row groups), the f32 reference head (rows) and a set large enough
+// that the dense product is cheaper.
+TEST(SparseLogits, EqualTheDenseOnes) {
+  for (DType weights : {DType::Q8_0, DType::Q4_0, DType::F32}) {
+    ConvertOptions convert;
+    convert.weights = weights;
+    convert.fallback_tokenizer = kTokenizer;
+    const ModelFile model = convert_hf_in_memory(kFixture, convert);
+    const Weights w(model);
+    TextSession session(w);
+    const int64_t vocab = session.vocab_size();
+    const std::vector<int64_t> prompt = {9707, 11, 1879, 0, 220, 15, 16, 17};
+    RopeIndex rope;
+    rope.length = int64_t(prompt.size());
+    rope.positions.resize(size_t(3 * rope.length));
+    for (int axis = 0; axis < 3; ++axis) {
+      for (int64_t i = 0; i < rope.length; ++i) rope.positions[size_t(axis * rope.length + i)] = i;
+    }
+    const std::vector<float> dense = session.prefill(prompt, nullptr, rope);
+    std::vector<int32_t> few = {15, 16, 17, 151935, 16, 0, 151643};
+    std::vector<int32_t> many;
+    for (int32_t id = 0; id < vocab; id += 3) many.push_back(id);
+    for (const std::vector<int32_t>* ids : {&few, &many}) {
+      session.truncate(0);
+      const std::span<const float> sparse = session.run(prompt, nullptr, rope, {1, *ids});
+      ASSERT_EQ(sparse.size(), ids->size());
+      for (size_t i = 0; i < ids->size(); ++i) {
+        ASSERT_EQ(sparse[i], dense[size_t((*ids)[i])]) << dtype_name(weights) << " id " << (*ids)[i];
+      }
+    }
+    session.truncate(0);
+    const std::vector<int32_t> bad = {int32_t(vocab)};
+    EXPECT_THROW(session.run(prompt, nullptr, rope, {1, bad}), Error);
+  }
+}
+
 QuantizedAccuracy fixture_accuracy(DType weights) {
   ConvertOptions convert;
   convert.weights = weights;
@@ -115,13 +153,16 @@ QuantizedAccuracy fixture_accuracy(DType weights) {
 }
 
 // Floors are the figures measured on the tiny random fixture (docs/performance.md): q8 meets the
-// cosine target but not the 98% top-1 one (its golden logits have near-ties: 12 positions have a
-// top-1/top-2 gap under 0.06, and even bf16 packed weights agree at only 97.6%); q4 reaches 0.982
-// of the 0.99 cosine target. They guard against regressions of the quantized path.
+// cosine target but not the 98% top-1 one. Its golden logits have near-ties (12 of 84 positions
+// have a top-1/top-2 gap under 0.06, two under 0.003), so which of them flip follows rounding
+// noise: 88-93% agree, and the widest gap flipped is 0.082 (f32 activations with q8 weights:
+// 97.6%; the int8 activations are most of the error). A regression of the quantized path flips
+// positions with clearer gaps. q4 reaches 0.982 of the 0.99 cosine target.
 TEST(QuantizedFixture, Q8) {
   const QuantizedAccuracy acc = fixture_accuracy(DType::Q8_0);
   EXPECT_GE(acc.logits_cosine, 0.999);
-  EXPECT_GE(acc.top1_agreement, 0.90);
+  EXPECT_GE(acc.top1_agreement, 0.85);
+  EXPECT_LT(acc.largest_missed_margin, 0.12);
   EXPECT_GT(acc.positions, 0);
 }
 

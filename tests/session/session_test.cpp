@@ -96,6 +96,20 @@ TEST(Session, JumpForwardChangesOnlyTheForwardPasses) {
   }
 }
 
+TEST(Session, SparseLogitsChangeOnlyTheWork) {
+  for (Session* s : {&stock_session(), &taihri_vocab_session()}) {
+    Request r = small_request();
+    r.joints = {"right_shoulder", "right_elbow", "right_wrist"};
+    Result sparse = s->run(r);
+    r.options.sparse_logits = false;
+    Result dense = s->run(r);
+    EXPECT_EQ(sparse.keypoints.raw_text, dense.keypoints.raw_text);
+    EXPECT_EQ(sparse.timings.forward_passes, dense.timings.forward_passes);
+    EXPECT_GT(sparse.timings.sparse_heads, 0);
+    EXPECT_EQ(dense.timings.sparse_heads, 0);
+  }
+}
+
 TEST(Session, FreeInstructionAndBoxModes) {
   Request r = small_request();
   r.instruction = "Shake my right hand.";
