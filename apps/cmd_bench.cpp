@@ -1,16 +1,21 @@
-// taihri bench --model FILE [--image-size WxH] [--prompt-tokens N] [--gen-tokens N] [--threads T]
-//              [--json out.json]
+// taihri bench --model FILE [--image-size WxH | --camera WxH --fx F] [--prompt-tokens N]
+//              [--gen-tokens N] [--threads T] [--answers] [--json out.json]
 // One request on random inputs, timed stage by stage: load (map, resolve tensors, start the
-// pool), the vision encoder on an image of the given size, the prefill of its image tokens plus
+// pool), the vision encoder on an image of the given size (or on the model input TAIHRI's focal
+// unification and pixel limits make of a camera frame), the prefill of its image tokens plus
 // N prompt tokens, and N greedy decode steps; then the read bandwidth of this machine, measured in
 // the same run (after the peak-memory reading, so its buffer is not counted), and the decode
 // roofline: weight bytes one decode step reads against that bandwidth.
+// --answers then times whole TAIHRI requests (three- and six-joint answers) through the session,
+// with the decoder's work-saving modes off and on: forward passes and milliseconds per answer.
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -23,6 +28,8 @@
 #include "kernels/thread_pool.h"
 #include "runtime/model_file.h"
 #include "runtime/preprocess.h"
+#include "taihri/geometry.h"
+#include "taihri/session.h"
 #include "runtime/text.h"
 #include "runtime/vision.h"
 #include "runtime/weights.h"
@@ -54,18 +61,99 @@ std::pair<int, int> parse_size(const std::string& text) {
   return {int(w), int(h)};
 }
 
+// The model input of a camera frame: focal unification to the model's unified focal (principal
+// point at the centre, no crop), then the processor's resize under TAIHRI's pixel limits.
+taihri::ImageSize camera_model_input(const std::string& camera, double fx, const taihri::ModelConfig& config) {
+  const auto [w, h] = parse_size(camera);
+  const taihri::InputGeometry g = taihri::plan_input_geometry(
+      w, h, {fx, fx, w / 2.0, h / 2.0}, {config.task.unified_focal, 0});
+  const taihri::PreprocessConfig pre = taihri::with_pixel_limits(
+      config.preprocess, config.task.task_min_pixels, config.task.task_max_pixels);
+  return taihri::model_input_size(g.crop.width, g.crop.height, pre);
+}
+
+// Whole requests on a random image whose focal unification keeps its size (fx = the unified
+// focal): per joint count and decoder mode, the passes after the prefill and the times.
+nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::ImageSize size,
+                                     double focal) {
+  const std::unique_ptr<taihri::Session> session = taihri::Session::open(model, {threads, false});
+  std::mt19937 rng(2);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::vector<uint8_t> rgb(size_t(size.width) * size_t(size.height) * 3);
+  for (uint8_t& v : rgb) v = uint8_t(byte(rng));
+  struct Mode {
+    const char* name;
+    bool constrained, jump_forward, sparse_logits;
+  };
+  const Mode modes[] = {{"token_by_token", true, false, false},
+                        {"jump_forward", true, true, false},
+                        {"sparse_head", true, false, true},
+                        {"jump_forward+sparse_head", true, true, true},
+                        {"unconstrained", false, false, false}};
+  const std::vector<std::vector<std::string>> answers = {
+      {"right_shoulder", "right_elbow", "right_wrist"},
+      {"left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist"}};
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+  std::fprintf(stderr, "%-7s %-26s %7s %7s %11s %11s %10s %8s\n", "joints", "mode", "tokens", "passes",
+               "decode ms", "request ms", "ms/pass", "tok/s");
+  for (const auto& joints : answers) {
+    int64_t answer_tokens = 0;
+    for (const Mode& m : modes) {
+      taihri::Request r;
+      r.image = {rgb.data(), int(size.width), int(size.height), 0, taihri::ImageLayout::kRgb8};
+      r.intrinsics = {focal, focal, size.width / 2.0, size.height / 2.0};
+      r.joints = joints;
+      r.options.box = taihri::BoxMode::kOff;
+      r.options.constrained = m.constrained;
+      r.options.jump_forward = m.jump_forward;
+      r.options.sparse_logits = m.sparse_logits;
+      // Unconstrained: as many free tokens as the constrained answer had.
+      if (!m.constrained) r.options.max_new_tokens = answer_tokens;
+      const taihri::Result res = session->run(r);
+      const taihri::Timings& t = res.timings;
+      if (m.constrained) answer_tokens = t.generated_tokens;
+      const double per_pass = t.decode_ms / double(std::max<int64_t>(1, t.forward_passes));
+      const double tok_s = double(t.generated_tokens) / (t.decode_ms / 1e3);
+      std::fprintf(stderr, "%-7zu %-26s %7lld %7lld %11.1f %11.1f %10.1f %8.1f\n", joints.size(), m.name,
+                   (long long)t.generated_tokens, (long long)t.forward_passes, t.decode_ms, t.total_ms,
+                   per_pass, tok_s);
+      nlohmann::ordered_json row;
+      row["joints"] = joints.size();
+      row["mode"] = m.name;
+      row["generated_tokens"] = t.generated_tokens;
+      row["forward_passes"] = t.forward_passes;
+      row["sparse_heads"] = t.sparse_heads;
+      row["prefill_ms"] = t.prefill_ms;
+      row["decode_ms"] = t.decode_ms;
+      row["request_ms"] = t.total_ms;
+      row["ms_per_pass"] = per_pass;
+      row["decode_tok_s"] = tok_s;
+      rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
 int64_t argmax(const std::vector<float>& row) {
   return int64_t(std::max_element(row.begin(), row.end()) - row.begin());
 }
 
 int run_bench(const std::vector<std::string>& args) {
   taihri::app::Flags flags(
-      args, {"model", "image-size", "prompt-tokens", "gen-tokens", "threads", "json"}, {"help"});
+      args, {"model", "image-size", "camera", "fx", "prompt-tokens", "gen-tokens", "threads", "json"},
+      {"help", "answers"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
-                 "usage: taihri bench --model FILE [--image-size WxH] [--prompt-tokens N]\n"
-                 "                    [--gen-tokens N] [--threads T] [--json out.json]\n");
+                 "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F]\n"
+                 "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers]\n"
+                 "                    [--json out.json]\n");
     return flags.has("help") ? 0 : 2;
+  }
+  if (flags.get("camera").has_value() != flags.get("fx").has_value()) {
+    throw taihri::Error("--camera and --fx go together");
+  }
+  if (flags.get("camera") && flags.get("image-size")) {
+    throw taihri::Error("give either --image-size or --camera, not both");
   }
   const long long prompt_tokens = flags.get_int("prompt-tokens", 512);
   const long long gen_tokens = flags.get_int("gen-tokens", 32);
@@ -89,9 +177,17 @@ int run_bench(const std::vector<std::string>& args) {
   double vision_ms = 0;
   taihri::VisionFeatures image;
   std::vector<taihri::PatchGrid> grids;
+  std::optional<taihri::ImageSize> input_size;
   if (const auto size = flags.get("image-size")) {
     const auto [w, h] = parse_size(*size);
-    const taihri::ImageSize input = taihri::model_input_size(w, h, config.preprocess);
+    input_size = taihri::model_input_size(w, h, config.preprocess);
+  } else if (const auto camera = flags.get("camera")) {
+    const double fx = taihri::app::parse_double("--fx", *flags.get("fx"));
+    if (!(fx > 0) || fx > 1e6) throw taihri::Error("--fx must be a positive focal length in pixels");
+    input_size = camera_model_input(*camera, fx, config);
+  }
+  if (input_size) {
+    const taihri::ImageSize input = *input_size;
     const int64_t patch = config.vision.patch_size;
     grids.push_back({1, input.height / patch, input.width / patch});
     std::uniform_real_distribution<float> pixel(-1.0f, 1.0f);
@@ -124,6 +220,7 @@ int run_bench(const std::vector<std::string>& args) {
   report["model"] = file.path();
   report["isa"] = taihri::kernels::isa_name(taihri::kernels::active_isa());
   report["threads"] = pool.size();
+  if (input_size) report["model_input"] = std::to_string(input_size->width) + "x" + std::to_string(input_size->height);
   report["image_tokens"] = image.tokens;
   report["prompt_tokens"] = ids.size();
   report["gen_tokens"] = gen_tokens;
@@ -138,6 +235,11 @@ int run_bench(const std::vector<std::string>& args) {
   report["decode_weight_mb"] = double(decode_bytes) / 1e6;
   report["decode_roofline_tok_s"] = read_bw_gbs * 1e9 / double(decode_bytes);
   report["file_mb"] = double(file.file_size()) / 1e6;
+  if (flags.has("answers")) {
+    report["answers"] = bench_answers(file.path(), int(threads),
+                                      input_size.value_or(taihri::ImageSize{448, 448}),
+                                      config.task.unified_focal);
+  }
   const std::string text_report = report.dump(2);
   std::printf("%s\n", text_report.c_str());
   if (const auto path = flags.get("json")) {

@@ -166,7 +166,7 @@ struct SimdOps {
   static void attention(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
                         float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
                         float scale, bool causal, int64_t q_pos0) {
-    if (n_q >= kBlockQueries && head_dim % W == 0 && head_dim <= kMaxBlockedHeadDim) {
+    if (n_q >= kBlockedMinQueries && head_dim % W == 0 && head_dim <= kMaxBlockedHeadDim) {
       attention_blocked(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale, causal, q_pos0);
       return;
     }
@@ -219,6 +219,9 @@ struct SimdOps {
   static constexpr int64_t kBlockVectors = 4;
   static constexpr int64_t kBlockKeys = kBlockVectors * W;
   static constexpr int64_t kMaxBlockedHeadDim = 256;
+  // Transposing K costs about 1 / (2 n_q) of the score products: a few queries against a long
+  // KV cache (jump-forward runs) go through the row-by-row path instead.
+  static constexpr int64_t kBlockedMinQueries = 16;
 
   static void attention_blocked(const float* q, int64_t q_stride, const float* k, const float* v,
                                 int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,

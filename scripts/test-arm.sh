@@ -88,8 +88,10 @@ ninja -C "$BUILD" -j2
 phase_done "cross build"
 
 # qemu -L looks a path up in the root first and silently falls back to the host's, so check that
-# the dynamic loader finds every library of every program inside the root.
+# the dynamic loader finds every library of every program inside the root (or, for the project's
+# own shared library, inside the build).
 phase "library check"
+build_abs="$(realpath "$BUILD")"
 for prog in "$BUILD"/bin/*; do
   [ -x "$prog" ] && [ -f "$prog" ] || continue
   readelf -h "$prog" 2>/dev/null | grep -q "Machine: *AArch64" || continue
@@ -101,7 +103,7 @@ for prog in "$BUILD"/bin/*; do
   fi
   while read -r lib; do
     # The loader itself is listed by the host path it was started from.
-    if [[ "$lib" != "$SYSROOT"/* && ! -e "$SYSROOT$lib" ]]; then
+    if [[ "$lib" != "$SYSROOT"/* && "$lib" != "$build_abs"/* && ! -e "$SYSROOT$lib" ]]; then
       echo "test-arm: $prog loads $lib from outside the arm64 root" >&2
       exit 1
     fi

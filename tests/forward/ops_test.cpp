@@ -80,9 +80,9 @@ INSTANTIATE_TEST_SUITE_P(
                       AttentionCase{1, 130, 16, true, 129}, AttentionCase{4, 200, 8, true, 196},
                       // Blocked path: whole and partial query blocks, key tiles cut by n_k and by
                       // the causal limit, head_dim of 1..4 vectors per chunk and two chunks.
-                      AttentionCase{4, 1, 64, false, 0}, AttentionCase{13, 77, 64, false, 0},
-                      AttentionCase{70, 70, 128, true, 0}, AttentionCase{6, 150, 80, true, 144},
-                      AttentionCase{33, 200, 48, false, 0}, AttentionCase{9, 129, 32, true, 120}),
+                      AttentionCase{16, 1, 64, false, 0}, AttentionCase{19, 77, 64, false, 0},
+                      AttentionCase{70, 70, 128, true, 0}, AttentionCase{18, 150, 80, true, 132},
+                      AttentionCase{33, 200, 48, false, 0}, AttentionCase{21, 129, 32, true, 108}),
     [](const ::testing::TestParamInfo<AttentionCase>& info) {
       const AttentionCase& c = info.param;
       std::string name = "q";
