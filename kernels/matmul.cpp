@@ -91,90 +91,145 @@ void apply_activation(Activation act, float* v, int64_t n) {
   }
 }
 
-void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Epilogue& ep,
-         ThreadPool* pool) {
-  const KernelTable& t = active_kernels();
-  const TileFn tile = t.tile[int(w.format())];
-  const int64_t M = a.rows, N = w.rows();
-  const bool fused_gate = ep.act == Activation::SiluMul;
-  if (fused_gate && (N % (2 * kGroupRows)) != 0) {
-    throw Error("SiLU(gate)*up epilogue needs [gate; up] halves of a multiple of 16 rows, got N = " +
-                std::to_string(N));
-  }
-  const int64_t out_cols = fused_gate ? N / 2 : N;
-  const int64_t out_groups = row_groups(out_cols);
-  const int64_t up_offset = out_groups;  // group index of up row 0 when fused
-  const int threads = pool ? pool->size() : 1;
+// One product of a job: y = epilogue(x · Wᵀ), or with `up`, y = silu(x · Wᵀ + bias) ·
+// (x · Upᵀ + up_bias) from two weights of the same shape.
+struct Product {
+  const PackedWeight* w = nullptr;
+  const PackedWeight* up = nullptr;
+  const float* up_bias = nullptr;
+  float* y = nullptr;
+  Epilogue ep;
+};
 
-  int64_t m_chunk, groups_per_task;
+// How one product is cut into tasks.
+struct Plan {
+  bool fused_gate = false;
+  int64_t out_cols = 0, out_groups = 0, up_offset = 0;  // up_offset: up group 0 when [gate; up]
+  int64_t m_chunk = 0, groups_per_task = 0, n_tasks_n = 0, n_tasks = 0;
+};
+
+Plan plan_product(const Product& p, int64_t M, int threads) {
+  Plan plan;
+  const int64_t N = p.w->rows();
+  plan.fused_gate = p.ep.act == Activation::SiluMul || p.up;
+  if (p.up) {
+    if (p.up->rows() != N || p.up->cols() != p.w->cols() || p.up->format() != p.w->format()) {
+      throw Error("SiLU(gate)*up from two weights needs them of one shape and format");
+    }
+    plan.out_cols = N;
+  } else {
+    if (plan.fused_gate && (N % (2 * kGroupRows)) != 0) {
+      throw Error("SiLU(gate)*up epilogue needs [gate; up] halves of a multiple of 16 rows, got N = " +
+                  std::to_string(N));
+    }
+    plan.out_cols = plan.fused_gate ? N / 2 : N;
+  }
+  plan.out_groups = row_groups(plan.out_cols);
+  plan.up_offset = p.up ? 0 : plan.out_groups;
   if (M <= kTileRows) {
     // Decode: only the weights matter; enough tasks for the threads to balance.
-    m_chunk = M;
+    plan.m_chunk = M;
     const int64_t width = M == 1 ? kGemvGroups : kTileGroups;
-    groups_per_task = std::max<int64_t>(width, out_groups / (int64_t(threads) * 8) / width * width);
+    plan.groups_per_task =
+        std::max<int64_t>(width, plan.out_groups / (int64_t(threads) * 8) / width * width);
   } else {
-    m_chunk = kGemmRowChunk;
-    groups_per_task = fused_gate ? 1 : kTileGroups;
+    plan.m_chunk = kGemmRowChunk;
+    plan.groups_per_task = plan.fused_gate ? 1 : kTileGroups;
   }
-  const int64_t n_tasks_n = (out_groups + groups_per_task - 1) / groups_per_task;
-  const int64_t n_tasks = ((M + m_chunk - 1) / m_chunk) * n_tasks_n;
+  plan.n_tasks_n = (plan.out_groups + plan.groups_per_task - 1) / plan.groups_per_task;
+  plan.n_tasks = ((M + plan.m_chunk - 1) / plan.m_chunk) * plan.n_tasks_n;
+  return plan;
+}
 
-  auto task = [&](int64_t task_id) {
-    const int64_t m_begin = (task_id / n_tasks_n) * m_chunk, m_end = std::min(M, m_begin + m_chunk);
-    const int64_t g_begin = (task_id % n_tasks_n) * groups_per_task;
-    const int64_t g_end = std::min(out_groups, g_begin + groups_per_task);
-    static_assert(kGemvGroups >= kTileGroups);
-    alignas(64) float buf[kTileRows * kTileGroups * kGroupRows + kGemvGroups * kGroupRows];
-    for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
-      const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
-      const int max_groups = mr == 1 ? kGemvGroups : kTileGroups;
-      const int64_t ld = max_groups * kGroupRows;
-      for (int64_t g = g_begin; g < g_end;) {
-        const uint8_t* groups[kGemvGroups];
-        int ng;
-        if (fused_gate) {
-          // [gate g, up g] pairs; one activation row takes two pairs per tile.
-          const int pairs = int(std::min<int64_t>(max_groups / 2, g_end - g));
-          for (int i = 0; i < pairs; ++i) {
-            groups[2 * i] = w.group(g + i);
-            groups[2 * i + 1] = w.group(g + i + up_offset);
-          }
-          ng = 2 * pairs;
-        } else {
-          ng = int(std::min<int64_t>(max_groups, g_end - g));
-          for (int i = 0; i < ng; ++i) groups[i] = w.group(g + i);
+void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, int64_t task_id) {
+  const TileFn tile = active_kernels().tile[int(p.w->format())];
+  const PackedWeight& w = *p.w;
+  const PackedWeight& up = p.up ? *p.up : w;
+  const Epilogue& ep = p.ep;
+  const bool fused_gate = plan.fused_gate;
+  const int64_t M = a.rows, out_cols = plan.out_cols, out_groups = plan.out_groups;
+  const float* up_bias = p.up ? p.up_bias : (ep.bias ? ep.bias + out_cols : nullptr);
+  const int64_t m_begin = (task_id / plan.n_tasks_n) * plan.m_chunk;
+  const int64_t m_end = std::min(M, m_begin + plan.m_chunk);
+  const int64_t g_begin = (task_id % plan.n_tasks_n) * plan.groups_per_task;
+  const int64_t g_end = std::min(out_groups, g_begin + plan.groups_per_task);
+  static_assert(kGemvGroups >= kTileGroups);
+  alignas(64) float buf[kTileRows * kTileGroups * kGroupRows + kGemvGroups * kGroupRows];
+  for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
+    const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
+    const int max_groups = mr == 1 ? kGemvGroups : kTileGroups;
+    const int64_t ld = max_groups * kGroupRows;
+    for (int64_t g = g_begin; g < g_end;) {
+      const uint8_t* groups[kGemvGroups];
+      int ng;
+      if (fused_gate) {
+        // [gate g, up g] pairs; one activation row takes two pairs per tile.
+        const int pairs = int(std::min<int64_t>(max_groups / 2, g_end - g));
+        for (int i = 0; i < pairs; ++i) {
+          groups[2 * i] = w.group(g + i);
+          groups[2 * i + 1] = up.group(g + i + plan.up_offset);
         }
-        tile(a, m0, mr, groups, ng, buf, ld);
-        // Output pieces of this tile: one of ng groups, or one per [gate, up] pair.
-        const int pieces = fused_gate ? ng / 2 : 1;
-        for (int m = 0; m < mr; ++m) {
-          for (int p = 0; p < pieces; ++p) {
-            float* v = buf + m * ld + (fused_gate ? 2 * p * kGroupRows : 0);
-            const int64_t c0 = (g + p) * kGroupRows;
-            const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
-            if (ep.bias) {
-              for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
-              if (fused_gate) {
-                for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += ep.bias[out_cols + c0 + i];
-              }
-            }
-            if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
-            else apply_activation(ep.act, v, cols);
-            float* yr = y + (m0 + m) * out_cols + c0;
-            if (ep.residual) {
-              const float* rr = ep.residual + (m0 + m) * out_cols + c0;
-              for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
-            } else {
-              std::copy(v, v + cols, yr);
-            }
-          }
-        }
-        g += fused_gate ? pieces : ng;
+        ng = 2 * pairs;
+      } else {
+        ng = int(std::min<int64_t>(max_groups, g_end - g));
+        for (int i = 0; i < ng; ++i) groups[i] = w.group(g + i);
       }
+      tile(a, m0, mr, groups, ng, buf, ld);
+      // Output pieces of this tile: one of ng groups, or one per [gate, up] pair.
+      const int pieces = fused_gate ? ng / 2 : 1;
+      for (int m = 0; m < mr; ++m) {
+        for (int pc = 0; pc < pieces; ++pc) {
+          float* v = buf + m * ld + (fused_gate ? 2 * pc * kGroupRows : 0);
+          const int64_t c0 = (g + pc) * kGroupRows;
+          const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
+          if (ep.bias) {
+            for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
+          }
+          if (fused_gate && up_bias) {
+            for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += up_bias[c0 + i];
+          }
+          if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
+          else apply_activation(ep.act, v, cols);
+          float* yr = p.y + (m0 + m) * out_cols + c0;
+          if (ep.residual) {
+            const float* rr = ep.residual + (m0 + m) * out_cols + c0;
+            for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
+          } else {
+            std::copy(v, v + cols, yr);
+          }
+        }
+      }
+      g += fused_gate ? pieces : ng;
     }
+  }
+}
+
+// All products of one input in one dispatch: their tasks are numbered one after the other, so
+// small products (k and v) share the threads' time with big ones and the pool wakes once.
+void run(const PreparedActivations& a, std::span<const Product> products, ThreadPool* pool) {
+  const int threads = pool ? pool->size() : 1;
+  constexpr size_t kMaxProducts = 4;
+  if (products.size() > kMaxProducts) throw Error("matmul: at most 4 products per call");
+  Plan plans[kMaxProducts];
+  int64_t first_task[kMaxProducts + 1] = {0};
+  for (size_t i = 0; i < products.size(); ++i) {
+    plans[i] = plan_product(products[i], a.rows, threads);
+    first_task[i + 1] = first_task[i] + plans[i].n_tasks;
+  }
+  const size_t n = products.size();
+  auto task = [&](int64_t id) {
+    size_t i = 0;
+    while (id >= first_task[i + 1]) ++i;
+    run_task(a, products[i], plans[i], id - first_task[i]);
   };
-  if (pool) pool->parallel_for(n_tasks, task);
-  else for (int64_t i = 0; i < n_tasks; ++i) task(i);
+  if (pool) pool->parallel_for(first_task[n], task);
+  else for (int64_t i = 0; i < first_task[n]; ++i) task(i);
+}
+
+void run(const PreparedActivations& a, const PackedWeight& w, float* y, const Epilogue& ep,
+         ThreadPool* pool) {
+  const Product p{&w, nullptr, nullptr, y, ep};
+  run(a, std::span(&p, 1), pool);
 }
 
 }  // namespace
@@ -301,6 +356,30 @@ void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
   const PreparedActivations a = prepared(x, w);
   if (a.rows <= 0) return;
   run(a, w, y, epilogue, pool);
+}
+
+void matmul_many(const QuantizedActivations& x, std::span<const MatmulOutput> outputs, ThreadPool* pool) {
+  if (outputs.empty()) return;
+  if (outputs.size() > 4) throw Error("matmul_many: at most 4 outputs");
+  Product products[4];
+  PreparedActivations a;
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    if (!outputs[i].w || !outputs[i].y) throw Error("matmul_many: an output without weight or buffer");
+    if (outputs[i].epilogue.act == Activation::SiluMul) throw Error("matmul_many: use matmul_silu_mul");
+    a = prepared(x, *outputs[i].w);
+    products[i] = {outputs[i].w, nullptr, nullptr, outputs[i].y, outputs[i].epilogue};
+  }
+  if (a.rows <= 0) return;
+  run(a, std::span(products, outputs.size()), pool);
+}
+
+void matmul_silu_mul(const QuantizedActivations& x, const PackedWeight& gate, const PackedWeight& up,
+                     const float* gate_bias, const float* up_bias, float* y, ThreadPool* pool) {
+  const PreparedActivations a = prepared(x, gate);
+  prepared(x, up);
+  if (a.rows <= 0) return;
+  const Product p{&gate, &up, up_bias, y, {gate_bias, Activation::SiluMul, nullptr}};
+  run(a, std::span(&p, 1), pool);
 }
 
 }  // namespace taihri::kernels

@@ -97,4 +97,19 @@ void matmul_row_groups(const QuantizedActivations& x, const PackedWeight& w,
 void matmul(const QuantizedActivations& x, const PackedWeight& w, float* y,
             const Epilogue& epilogue = {}, ThreadPool* pool = nullptr);
 
+// Up to four products of one input in one dispatch (q, k and v): each y exactly as its own
+// matmul() call gives it, but the pool wakes once and small products fill the threads' gaps.
+struct MatmulOutput {
+  const PackedWeight* w = nullptr;  // q8_0 or q4_0
+  float* y = nullptr;
+  Epilogue epilogue;
+};
+void matmul_many(const QuantizedActivations& x, std::span<const MatmulOutput> outputs,
+                 ThreadPool* pool = nullptr);
+
+// y [M, N] = silu(x · Gateᵀ + gate_bias) · (x · Upᵀ + up_bias) from two [N, K] q8_0/q4_0 weights
+// (biases may be null), the two products read side by side and never stored.
+void matmul_silu_mul(const QuantizedActivations& x, const PackedWeight& gate, const PackedWeight& up,
+                     const float* gate_bias, const float* up_bias, float* y, ThreadPool* pool = nullptr);
+
 }  // namespace taihri::kernels

@@ -116,6 +116,46 @@ void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
   }
 }
 
+void Linear::run_together(LinearInput& x, std::span<const Output> outputs, kernels::ThreadPool* pool) {
+  bool fused = outputs.size() <= 4;
+  for (const Output& o : outputs) {
+    if (o.layer->in_ != x.cols()) {
+      throw Error("linear layer reads " + std::to_string(o.layer->in_) + " columns, its input has " +
+                  std::to_string(x.cols()));
+    }
+    fused = fused && o.layer->packed() && o.layer->integer_packed();
+  }
+  if (!fused) {
+    for (const Output& o : outputs) o.layer->run(x, o.y, pool);
+    return;
+  }
+  kernels::MatmulOutput products[4];
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    products[i] = {&outputs[i].layer->packed_, outputs[i].y, {outputs[i].layer->bias_, kernels::Activation::None, nullptr}};
+  }
+  kernels::matmul_many(x.quantized(), std::span(products, outputs.size()), pool);
+}
+
+bool Linear::fuses_silu_mul(const Linear& gate, const Linear& up) {
+  return gate.packed() && up.packed() && gate.integer_packed() && up.integer_packed() &&
+         gate.packed_.format() == up.packed_.format();
+}
+
+void Linear::run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, float* y, float* scratch,
+                          kernels::ThreadPool* pool) {
+  if (gate.out_ != up.out_ || gate.in_ != x.cols() || up.in_ != x.cols()) {
+    throw Error("gate and up layers of different shapes");
+  }
+  if (fuses_silu_mul(gate, up)) {
+    kernels::matmul_silu_mul(x.quantized(), gate.packed_, up.packed_, gate.bias_, up.bias_, y, pool);
+    return;
+  }
+  if (!scratch) throw Error("the unfused SiLU(gate)*up needs a scratch buffer");
+  gate.run(x, y, pool);
+  up.run(x, scratch, pool);
+  kernels::silu_mul(y, scratch, y, x.rows() * gate.out_);
+}
+
 uint64_t Linear::weight_bytes() const {
   return packed() ? packed_.bytes() : uint64_t(out_) * uint64_t(in_) * sizeof(float);
 }

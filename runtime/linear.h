@@ -49,10 +49,27 @@ class Linear {
   void run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
                 kernels::ThreadPool* pool) const;
 
+  // Several layers reading one input (q, k and v): one kernel dispatch when all are packed
+  // q8_0/q4_0, else one run() each; the same results either way.
+  struct Output {
+    const Linear* layer = nullptr;
+    float* y = nullptr;
+  };
+  static void run_together(LinearInput& x, std::span<const Output> outputs, kernels::ThreadPool* pool);
+  // y = silu(gate(x)) · up(x): one fused kernel pass when both are packed q8_0/q4_0 (the two
+  // products never stored), else both runs and an elementwise product through `scratch`
+  // ([rows, out], may be null when fused).
+  static void run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, float* y,
+                           float* scratch, kernels::ThreadPool* pool);
+  static bool fuses_silu_mul(const Linear& gate, const Linear& up);
+
   int64_t out() const { return out_; }
   int64_t in() const { return in_; }
   bool packed() const { return packed_.data() != nullptr; }
   const kernels::PackedWeight& packed_weight() const { return packed_; }
+  bool integer_packed() const {
+    return packed_.format() == kernels::WeightFormat::Q8_0 || packed_.format() == kernels::WeightFormat::Q4_0;
+  }
   // Bytes of the weight the product reads (the roofline of a memory-bound decode).
   uint64_t weight_bytes() const;
 

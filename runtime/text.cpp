@@ -268,8 +268,6 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
   float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
-  layer.q_proj.run(normed, q, pool_);
-  kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
   std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
   std::vector<float>& v_cache = v_cache_[size_t(index)];
   const int64_t past = cache_len_;
@@ -277,8 +275,9 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   v_cache.resize(size_t((past + n) * kv_dim_));
   float* k = k_cache.data() + past * kv_dim_;  // [n, kv_heads * head_dim]
   float* v = v_cache.data() + past * kv_dim_;
-  layer.k_proj.run(normed, k, pool_);
-  layer.v_proj.run(normed, v, pool_);
+  const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
+  Linear::run_together(normed, qkv, pool_);
+  kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
   kernels::rmsnorm(k, layer.k_norm, k, n * kv_heads, hd, eps);
   // apply_rotary_pos_emb.
   for (int64_t i = 0; i < n; ++i) {
@@ -330,7 +329,11 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   float* normed = at_least(b.normed, n * d);     // [n, hidden]
   float* branch = at_least(b.branch, n * d);     // [n, hidden]
   float* gate = at_least(b.gate, n * inter);     // [n, intermediate]
-  float* up = at_least(b.up, n * inter);         // [n, intermediate]
+  // [n, intermediate], only where gate and up are not fused (the reference path).
+  const bool all_fused = std::all_of(layers_.begin(), layers_.end(), [](const Layer& layer) {
+    return Linear::fuses_silu_mul(layer.gate_proj, layer.up_proj);
+  });
+  float* up = all_fused ? nullptr : at_least(b.up, n * inter);
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
@@ -340,9 +343,7 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
     kernels::add_inplace(hidden, branch, n * d);
     kernels::rmsnorm(hidden, layer.post_norm, normed, n, d, eps);
     b.normed_in.set(normed, n, d);
-    layer.gate_proj.run(b.normed_in, gate, pool_);
-    layer.up_proj.run(b.normed_in, up, pool_);
-    kernels::silu_mul(gate, up, gate, n * inter);
+    Linear::run_silu_mul(b.normed_in, layer.gate_proj, layer.up_proj, gate, up, pool_);
     b.inner_in.set(gate, n, inter);
     layer.down_proj.run(b.inner_in, branch, pool_);
     kernels::add_inplace(hidden, branch, n * d);

@@ -266,6 +266,59 @@ TEST(Matmul, RowGroupsEqualTheFullProduct) {
   }
 }
 
+TEST(Matmul, ManyOutputsAndTwoWeightSiluMulEqualSeparateCalls) {
+  IsaGuard guard;
+  ThreadPool pool(2);
+  const int64_t K = 70;
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (WeightFormat f : {WeightFormat::Q8_0, WeightFormat::Q4_0}) {
+      // q, k, v of different heights (ragged groups), one with a bias and a residual.
+      const std::vector<float> wq = random_values(size_t(100 * K), 31), wk = random_values(size_t(40 * K), 32),
+                               wv = random_values(size_t(16 * K), 33), bias = random_values(100, 34);
+      const PackedWeight q = PackedWeight::quantize(f, wq.data(), 100, K);
+      const PackedWeight k = PackedWeight::quantize(f, wk.data(), 40, K);
+      const PackedWeight v = PackedWeight::quantize(f, wv.data(), 16, K);
+      const std::vector<float> wg = random_values(size_t(48 * K), 35), wu = random_values(size_t(48 * K), 36),
+                               bg = random_values(48, 37), bu = random_values(48, 38);
+      const PackedWeight gate = PackedWeight::quantize(f, wg.data(), 48, K);
+      const PackedWeight up = PackedWeight::quantize(f, wu.data(), 48, K);
+      for (int64_t M : {int64_t(1), int64_t(3), int64_t(70)}) {
+        const std::vector<float> x = random_values(size_t(M * K), 39);
+        QuantizedActivations xq;
+        xq.quantize(x.data(), M, K);
+        const std::vector<float> residual = random_values(size_t(M * 100), 40);
+        std::vector<float> yq(size_t(M * 100)), yk(size_t(M * 40)), yv(size_t(M * 16));
+        const MatmulOutput outs[] = {{&q, yq.data(), {bias.data(), Activation::None, residual.data()}},
+                                     {&k, yk.data(), {}},
+                                     {&v, yv.data(), {nullptr, Activation::Silu}}};
+        matmul_many(xq, outs, &pool);
+        std::vector<float> want_q(yq.size()), want_k(yk.size()), want_v(yv.size());
+        matmul(xq, q, want_q.data(), {bias.data(), Activation::None, residual.data()});
+        matmul(xq, k, want_k.data());
+        matmul(xq, v, want_v.data(), {nullptr, Activation::Silu});
+        EXPECT_EQ(yq, want_q) << isa_name(isa) << " M=" << M;
+        EXPECT_EQ(yk, want_k) << isa_name(isa) << " M=" << M;
+        EXPECT_EQ(yv, want_v) << isa_name(isa) << " M=" << M;
+
+        std::vector<float> fused(size_t(M * 48)), g(size_t(M * 48)), u(size_t(M * 48)), want(size_t(M * 48));
+        matmul_silu_mul(xq, gate, up, bg.data(), bu.data(), fused.data(), &pool);
+        matmul(xq, gate, g.data(), {bg.data()});
+        matmul(xq, up, u.data(), {bu.data()});
+        silu_mul(g.data(), u.data(), want.data(), M * 48);
+        for (size_t i = 0; i < want.size(); ++i) {
+          ASSERT_NEAR(fused[i], want[i], 1e-6f * (1 + std::fabs(want[i]))) << isa_name(isa) << " M=" << M;
+        }
+      }
+      QuantizedActivations xq;
+      const std::vector<float> x = random_values(size_t(K), 41);
+      xq.quantize(x.data(), 1, K);
+      std::vector<float> y(48);
+      EXPECT_THROW(matmul_silu_mul(xq, gate, q, nullptr, nullptr, y.data()), Error);  // shapes differ
+    }
+  }
+}
+
 TEST(Matmul, RejectsBadArguments) {
   const std::vector<float> wf = random_values(40 * 64, 1);
   const PackedWeight w = PackedWeight::quantize(WeightFormat::Q8_0, wf.data(), 40, 64);
