@@ -6,12 +6,16 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "runtime/image.h"
 #include "taihri/error.h"
 #include "taihri/session.h"
+#include "tokenizer/tokenizer.h"
+#include "weights_tools/make_random.h"
 
 namespace taihri {
 namespace {
@@ -25,6 +29,61 @@ Session& stock_session() {
 
 Session& taihri_vocab_session() {
   static std::unique_ptr<Session> s = Session::open(TAIHRI_TINY_TAIHRI_MODEL);
+  return *s;
+}
+
+// A Rex-Omni-style vocabulary: the stock tokenizer with its last 1,000 ordinary ids (150643 ..
+// 151642) respelled as the bins <0> .. <999>, added tokens so text encodes to them; merges that
+// made or used the old spellings are dropped. Written next to the test model it goes into.
+std::filesystem::path rex_dir() {
+  return std::filesystem::path(::testing::TempDir()) / ("taihri_rex_" + std::to_string(::getpid()));
+}
+
+std::string rex_tokenizer_path() { return (rex_dir() / "tokenizer_rex.json").string(); }
+
+std::string rex_style_model() {
+  namespace fs = std::filesystem;
+  const fs::path dir = rex_dir();
+  fs::create_directories(dir);
+  std::ifstream in(std::string(TAIHRI_SHARED_DIR) + "/tokenizer/tokenizer.json");
+  nlohmann::json t = nlohmann::json::parse(in);
+  nlohmann::json& vocab = t["model"]["vocab"];
+  std::set<std::string> respelled;
+  for (auto it = vocab.begin(); it != vocab.end();) {
+    const int64_t id = it.value().get<int64_t>();
+    if (id >= 150643 && id < 151643) {
+      respelled.insert(it.key());
+      it = vocab.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  nlohmann::json merges = nlohmann::json::array();
+  for (const auto& m : t["model"]["merges"]) {
+    const std::string a = m[0], b = m[1];
+    if (!respelled.count(a) && !respelled.count(b) && !respelled.count(a + b)) merges.push_back(m);
+  }
+  t["model"]["merges"] = merges;
+  for (int n = 0; n < 1000; ++n) {
+    std::string bin = "<";  // appended piece by piece: GCC 12 misreports "<" + s + ">" (-Wrestrict)
+    bin += std::to_string(n);
+    bin += '>';
+    vocab[bin] = 150643 + n;
+    t["added_tokens"].push_back({{"id", 150643 + n}, {"content", bin}, {"single_word", false}, {"lstrip", false},
+                                 {"rstrip", false}, {"normalized", false}, {"special", false}});
+  }
+  const std::string tokenizer = rex_tokenizer_path();
+  std::ofstream(tokenizer) << t.dump();
+  RandomModelOptions options;
+  options.tokenizer = tokenizer;
+  options.seed = 7;
+  const std::string model = (dir / "tiny_random_rex_vocab.taihri").string();
+  make_random_model(model, options);
+  return model;
+}
+
+Session& rex_vocab_session() {
+  static std::unique_ptr<Session> s = Session::open(rex_style_model());
   return *s;
 }
 
@@ -72,6 +131,26 @@ TEST(Session, RequestedJointsInBothVocabularies) {
     EXPECT_GT(res.timings.total_ms, 0);
     EXPECT_LT(res.timings.forward_passes, res.timings.generated_tokens);
   }
+}
+
+TEST(Session, RexStyleVocabularyWritesBinsAsSingleTokens) {
+  Request r = small_request();
+  r.joints = {"left_wrist", "head"};
+  r.options.box = BoxMode::kOn;
+  const Result res = rex_vocab_session().run(r);
+  expect_complete(res, r.joints);
+  ASSERT_TRUE(res.keypoints.box.has_value()) << res.keypoints.raw_text;
+  // Every bin is one token, and the answer is the tokenizer's own (canonical) encoding.
+  const tok::Tokenizer tokenizer = tok::Tokenizer::from_json_file(rex_tokenizer_path());
+  EXPECT_EQ(tokenizer.encode("<136>"), (std::vector<int32_t>{150643 + 136}));
+  EXPECT_EQ(int64_t(tokenizer.encode(res.keypoints.raw_text).size()), res.timings.generated_tokens)
+      << res.keypoints.raw_text;
+  r.joints.clear();
+  r.instruction = "Wave at me with your left hand.";
+  r.options.box = BoxMode::kOff;
+  const Result free = rex_vocab_session().run(r);
+  EXPECT_GE(free.keypoints.keypoints_2d.size(), 1u) << free.keypoints.raw_text;
+  EXPECT_TRUE(free.keypoints.problems.empty()) << free.keypoints.raw_text;
 }
 
 TEST(Session, KeypointPromptSelectsTheJoints) {
