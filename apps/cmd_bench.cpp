@@ -1,7 +1,8 @@
 // taihri bench --model FILE [--image-size WxH | --camera WxH --fx F] [--prompt-tokens N]
 //              [--gen-tokens N] [--threads T] [--answers] [--json out.json]
-// One request on random inputs, timed stage by stage: load (map, resolve tensors, start the
-// pool), the vision encoder on an image of the given size (or on the model input TAIHRI's focal
+// One request on random inputs, timed stage by stage (vision and prefill run twice: the first
+// run of a session also faults in the mapped weights and grows the buffers, and is reported
+// apart): load (map, resolve tensors, start the pool), the vision encoder on an image of the given size (or on the model input TAIHRI's focal
 // unification and pixel limits make of a camera frame), the prefill of its image tokens plus
 // N prompt tokens, and N greedy decode steps; then the read bandwidth of this machine, measured in
 // the same run (after the peak-memory reading, so its buffer is not counted), and the decode
@@ -174,7 +175,7 @@ int run_bench(const std::vector<std::string>& args) {
   const taihri::ModelConfig& config = file.config();
 
   std::mt19937 rng(1);
-  double vision_ms = 0;
+  double vision_ms = 0, vision_first_ms = 0;
   taihri::VisionFeatures image;
   std::vector<taihri::PatchGrid> grids;
   std::optional<taihri::ImageSize> input_size;
@@ -193,7 +194,12 @@ int run_bench(const std::vector<std::string>& args) {
     std::uniform_real_distribution<float> pixel(-1.0f, 1.0f);
     std::vector<float> pixels(size_t(grids[0].patches() * vision.patch_dim()));
     for (float& p : pixels) p = pixel(rng);
-    const Clock::time_point start = Clock::now();
+    // The first encode also grows the encoder's buffers (page faults); the second is what every
+    // later request of a session pays.
+    Clock::time_point start = Clock::now();
+    image = vision.encode(pixels.data(), grids[0].patches(), grids);
+    vision_first_ms = ms_since(start);
+    start = Clock::now();
     image = vision.encode(pixels.data(), grids[0].patches(), grids);
     vision_ms = ms_since(start);
   }
@@ -204,8 +210,13 @@ int run_bench(const std::vector<std::string>& args) {
   for (long long i = 0; i < prompt_tokens; ++i) ids.push_back(token(rng));
   const taihri::RopeIndex rope = taihri::get_rope_index(
       ids, grids, config.vision.spatial_merge_size, config.tokens.image_token_id);
-  const Clock::time_point prefill_start = Clock::now();
+  // As for vision: the first prefill touches the mapped weights and grows the buffers.
+  Clock::time_point prefill_start = Clock::now();
   std::vector<float> logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
+  const double prefill_first_ms = ms_since(prefill_start);
+  text.truncate(0);
+  prefill_start = Clock::now();
+  logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
   const double prefill_ms = ms_since(prefill_start);
 
   const Clock::time_point decode_start = Clock::now();
@@ -226,7 +237,9 @@ int run_bench(const std::vector<std::string>& args) {
   report["gen_tokens"] = gen_tokens;
   report["load_ms"] = load_ms;
   report["vision_ms"] = vision_ms;
+  report["vision_first_ms"] = vision_first_ms;
   report["prefill_tok_s"] = double(ids.size()) / (prefill_ms / 1e3);
+  report["prefill_first_tok_s"] = double(ids.size()) / (prefill_first_ms / 1e3);
   report["decode_tok_s"] = double(gen_tokens) / (decode_ms / 1e3);
   report["ttft_ms"] = vision_ms + prefill_ms;
   report["total_ms"] = vision_ms + prefill_ms + decode_ms;
