@@ -105,8 +105,14 @@ TEST(Geometry, ThreeDimensionalBinEdges) {
   EXPECT_EQ(bins_to_metres({0, 0, 0}, v), (std::array<double, 3>{-2.5, -2.5, 0.0}));
   EXPECT_EQ(bins_to_metres({999, 999, 999}, v), (std::array<double, 3>{2.5, 2.5, 4.0}));
   const auto mid = bins_to_metres({500, 499, 250}, v);
-  EXPECT_DOUBLE_EQ(mid[0], 500 / 999.0 * 5 - 2.5);
-  EXPECT_DOUBLE_EQ(mid[1], 499 / 999.0 * 5 - 2.5);
+  // x and y near 0 are differences of two terms near 2.5, so they carry the terms' rounding, not
+  // a few ulps of their own. Rounding N / 999 * 5 before subtracting 2.5, or fusing it into one
+  // multiply-add (aarch64 compilers contract it), changes the result by at most half an ulp of
+  // 2.5 (2.2e-16); either way it is within 5e-16 of the exact value (N / 999 is off by
+  // <= 5.6e-17, times 5).
+  const double cancel_tol = 1e-15;
+  EXPECT_NEAR(mid[0], 500 / 999.0 * 5 - 2.5, cancel_tol);
+  EXPECT_NEAR(mid[1], 499 / 999.0 * 5 - 2.5, cancel_tol);
   EXPECT_DOUBLE_EQ(mid[2], 250 / 999.0 * 4);
   EXPECT_EQ(metres_to_bins({-2.5, 2.5, 4.0}, v), (std::array<int, 3>{0, 999, 999}));
   EXPECT_EQ(metres_to_bins(mid, v), (std::array<int, 3>{500, 499, 250}));

@@ -71,7 +71,10 @@ TEST(ResultJson, WritesTheDocumentedKeys) {
   EXPECT_DOUBLE_EQ(j["keypoints_3d"]["left_shoulder"][2].get<double>(), 0.0);
   const double mid = 500.0 / 999 * 5 - 2.5, z = 500.0 / 999 * 4;
   EXPECT_DOUBLE_EQ(j["keypoints_robot"]["right_wrist"][0].get<double>(), z + 0.1);
-  EXPECT_DOUBLE_EQ(j["keypoints_robot"]["right_wrist"][1].get<double>(), -mid);
+  // mid is 2.5e-3 after cancelling two terms near 2.5: a fused or a separately rounded
+  // multiply-add moves it by up to 2.2e-16, far more than a few of its own ulps
+  // (geometry_test.cpp, ThreeDimensionalBinEdges).
+  EXPECT_NEAR(j["keypoints_robot"]["right_wrist"][1].get<double>(), -mid, 1e-15);
   EXPECT_EQ(j["task"]["frame"], "robot");
   EXPECT_EQ(j["task"]["missing"], nlohmann::json::array({"right_shoulder"}));
   EXPECT_DOUBLE_EQ(j["task"]["targets"]["left_shoulder"][2].get<double>(), 1.2 + 2.5);
