@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Cross-builds taihri.cpp for plain armv8-a and runs the whole ctest suite under qemu-aarch64 three
 # times, once per emulated core: max (i8mm, dotprod), cortex-a76 (dotprod, no i8mm) and cortex-a53
-# (NEON only). Each run first prints the CPU features and kernel paths `taihri cpu` sees; an
-# illegal instruction (a kernel chosen for a feature the core lacks) fails that run.
+# (NEON only). Each run first prints the CPU features and kernel paths `taihri cpu` sees, which
+# must be that core's features and best path (i8mm, dotprod, neon); an illegal instruction (a
+# kernel chosen for a feature the core lacks) fails that run.
 #
 # Installs the cross compiler, qemu-user and mmdebstrap when missing, and keeps the arm64 root with
 # the target's libraries in a cache outside the repository, rebuilt only when its package list
@@ -120,6 +121,15 @@ expected_features() {
     *) echo "" ;;
   esac
 }
+# ... and the kernel path the dispatcher must pick there by itself.
+expected_best_isa() {
+  case "$1" in
+    max) echo "i8mm" ;;
+    cortex-a76 | neoverse-n1) echo "dotprod" ;;
+    cortex-a53 | cortex-a72) echo "neon" ;;
+    *) echo "" ;;
+  esac
+}
 
 failed=()
 for cpu in "${CPUS[@]}"; do
@@ -133,6 +143,11 @@ for cpu in "${CPUS[@]}"; do
   if [ -n "$want" ] && ! grep -qx "cpu features: $want" <<<"$report"; then
     echo "test-arm: -cpu $cpu should report 'cpu features: $want'" >&2
     failed+=("$cpu (features)")
+  fi
+  want="$(expected_best_isa "$cpu")"
+  if [ -n "$want" ] && ! grep -qx "best isa: $want" <<<"$report"; then
+    echo "test-arm: -cpu $cpu should pick 'best isa: $want'" >&2
+    failed+=("$cpu (dispatch)")
   fi
   if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT"; then
     failed+=("$cpu")

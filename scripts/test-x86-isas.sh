@@ -5,14 +5,16 @@
 #
 # For time, the forced runs leave out the test areas that never call a kernel
 # (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex). qemu emulates AVX2 through helper calls, tens
-# of times slower than the host, so the Haswell run takes only the kernel tests
-# (TAIHRI_HASWELL_AREAS), which check every dispatched kernel against its generic twin.
+# of times slower than the host, so the Haswell run takes the areas that run kernels in-process
+# (TAIHRI_HASWELL_AREAS): every dispatched kernel against its generic twin, the quantized and
+# f32 forward passes and whole Session requests, all on the path the dispatcher picked (about
+# 2 minutes; the CLI those tests start runs natively, not under qemu).
 # Usage: scripts/test-x86-isas.sh [build-dir]   (the default is ./build; an existing build is reused)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
 EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-^(tokenizer|preprocess|model_file|convert|grammar|taihri)$}"
-HASWELL_AREAS="${TAIHRI_HASWELL_AREAS:-kernels}"
+HASWELL_AREAS="${TAIHRI_HASWELL_AREAS:-kernels quant forward session}"
 HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-600}"
 
 phase_start=0
