@@ -316,32 +316,29 @@ void run_row_groups(const PreparedActivations& a, const PackedWeight& w, std::sp
   else for (int64_t c = 0; c < chunks; ++c) chunk(c);
 }
 
+// f32 activations quantized into a per-thread buffer, for the f32-input entry points.
+const QuantizedActivations& quantized_scratch(const float* x, int64_t M, int64_t K) {
+  thread_local QuantizedActivations scratch;
+  scratch.quantize(x, M, K);
+  return scratch;
+}
+
 }  // namespace
 
 void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* y,
             const Epilogue& epilogue, ThreadPool* pool) {
   check_cols(K, w);
   if (M <= 0) return;
-  if (is_quantized(w.format())) {
-    thread_local QuantizedActivations scratch;
-    scratch.quantize(x, M, K);
-    matmul(scratch, w, y, epilogue, pool);
-    return;
-  }
-  run(prepared_float(x, M, K, w), w, y, epilogue, pool);
+  if (is_quantized(w.format())) matmul(quantized_scratch(x, M, K), w, y, epilogue, pool);
+  else run(prepared_float(x, M, K, w), w, y, epilogue, pool);
 }
 
 void matmul_row_groups(const float* x, int64_t M, int64_t K, const PackedWeight& w,
                        std::span<const int64_t> groups, float* y, ThreadPool* pool) {
   check_cols(K, w);
   if (M <= 0 || groups.empty()) return;
-  if (is_quantized(w.format())) {
-    thread_local QuantizedActivations scratch;
-    scratch.quantize(x, M, K);
-    matmul_row_groups(scratch, w, groups, y, pool);
-    return;
-  }
-  run_row_groups(prepared_float(x, M, K, w), w, groups, y, pool);
+  if (is_quantized(w.format())) matmul_row_groups(quantized_scratch(x, M, K), w, groups, y, pool);
+  else run_row_groups(prepared_float(x, M, K, w), w, groups, y, pool);
 }
 
 void matmul_row_groups(const QuantizedActivations& x, const PackedWeight& w,
