@@ -23,6 +23,11 @@ add_test(NAME make_tiny_random_models
                           --tokenizer ${TAIHRI_SHARED_DIR}/tokenizer/tokenizer_taihri.json")
 set_tests_properties(make_tiny_random_models PROPERTIES FIXTURES_SETUP tiny_models)
 set(areas_needing_models session)
+# Scratch files of the tests live in the build tree (std::filesystem::temp_directory_path and
+# ::testing::TempDir both follow TMPDIR), so two builds testing at once on one machine cannot
+# overwrite each other's files.
+set(test_tmp ${CMAKE_BINARY_DIR}/test-tmp)
+file(MAKE_DIRECTORY ${test_tmp})
 file(GLOB test_areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
   if(NOT IS_DIRECTORY ${area_dir} OR NOT EXISTS ${area_dir}/CMakeLists.txt AND NOT EXISTS ${area_dir})
@@ -54,7 +59,8 @@ foreach(area_dir ${test_areas})
     set(extra_properties FIXTURES_REQUIRED tiny_models)
   endif()
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS ${area} ${extra_properties})
+                       PROPERTIES LABELS ${area} ${extra_properties}
+                                  ENVIRONMENT "TMPDIR=${test_tmp}")
 endforeach()
 
 # The C API from a C program.
