@@ -68,8 +68,7 @@ void Linear::run(LinearInput& x, float* y, kernels::ThreadPool* pool,
     return;
   }
   const kernels::Epilogue epilogue{bias_, act, nullptr};
-  const kernels::WeightFormat f = packed_.format();
-  if (f == kernels::WeightFormat::Q8_0 || f == kernels::WeightFormat::Q4_0) {
+  if (integer_packed()) {
     kernels::matmul(x.quantized(), packed_, y, epilogue, pool);
   } else {
     kernels::matmul(x.data(), x.rows(), in_, packed_, y, epilogue, pool);
@@ -98,8 +97,6 @@ void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
   for (int32_t id : ids) groups.push_back(id / kGroupRows);
   std::sort(groups.begin(), groups.end());
   groups.erase(std::unique(groups.begin(), groups.end()), groups.end());
-  const bool quantized = packed_.format() == kernels::WeightFormat::Q8_0 ||
-                         packed_.format() == kernels::WeightFormat::Q4_0;
   if (2 * int64_t(groups.size()) > kernels::row_groups(out_)) {
     rows.resize(size_t(out_));
     run(x, rows.data(), pool);
@@ -107,7 +104,7 @@ void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
     return;
   }
   rows.resize(groups.size() * kGroupRows);
-  if (quantized) kernels::matmul_row_groups(x.quantized(), packed_, groups, rows.data(), pool);
+  if (integer_packed()) kernels::matmul_row_groups(x.quantized(), packed_, groups, rows.data(), pool);
   else kernels::matmul_row_groups(x.data(), 1, in_, packed_, groups, rows.data(), pool);
   for (size_t i = 0; i < ids.size(); ++i) {
     const int64_t g = int64_t(std::lower_bound(groups.begin(), groups.end(), ids[i] / kGroupRows) - groups.begin());

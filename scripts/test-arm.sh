@@ -112,20 +112,12 @@ for prog in "$BUILD"/bin/*; do
 done
 phase_done "library check"
 
-# What `taihri cpu` must report on each emulated core: qemu exposes exactly these features.
+# What `taihri cpu` must report on each emulated core (qemu exposes exactly these features),
+# lowest to highest.
 expected_features() {
   case "$1" in
     max) echo "neon dotprod i8mm" ;;
     cortex-a76 | neoverse-n1) echo "neon dotprod" ;;
-    cortex-a53 | cortex-a72) echo "neon" ;;
-    *) echo "" ;;
-  esac
-}
-# ... and the kernel path the dispatcher must pick there by itself.
-expected_best_isa() {
-  case "$1" in
-    max) echo "i8mm" ;;
-    cortex-a76 | neoverse-n1) echo "dotprod" ;;
     cortex-a53 | cortex-a72) echo "neon" ;;
     *) echo "" ;;
   esac
@@ -144,9 +136,10 @@ for cpu in "${CPUS[@]}"; do
     echo "test-arm: -cpu $cpu should report 'cpu features: $want'" >&2
     failed+=("$cpu (features)")
   fi
-  want="$(expected_best_isa "$cpu")"
-  if [ -n "$want" ] && ! grep -qx "best isa: $want" <<<"$report"; then
-    echo "test-arm: -cpu $cpu should pick 'best isa: $want'" >&2
+  # The dispatcher must pick the highest of those features by itself (the last one listed).
+  best="${want##* }"
+  if [ -n "$best" ] && ! grep -qx "best isa: $best" <<<"$report"; then
+    echo "test-arm: -cpu $cpu should pick 'best isa: $best'" >&2
     failed+=("$cpu (dispatch)")
   fi
   if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT"; then
