@@ -298,6 +298,10 @@ void validate_config(const ModelConfig& c) {
       !(c.task.volume_z_max > c.task.volume_z_min)) {
     fail("the interaction volume must have positive extent on every axis");
   }
+  if (!(c.task.unified_focal > 0) || !std::isfinite(c.task.unified_focal)) fail("task.unified_focal must be positive");
+  if (c.task.task_min_pixels <= 0 || c.task.task_max_pixels < c.task.task_min_pixels) {
+    fail("task pixel limits are inconsistent");
+  }
 }
 
 std::vector<std::pair<std::string, std::string>> describe_config(const ModelConfig& config) {

@@ -133,6 +133,23 @@ ModelConfig read_hf_config(const std::string& dir) {
   if (t.has("eos_token_id")) c.generation.eos_token_ids = int_or_list(t.raw()["eos_token_id"], "eos_token_id");
   c.generation.bos_token_id = t.get_or<int64_t>("bos_token_id", c.generation.bos_token_id);
 
+  // TAIHRI's task settings are not Hugging Face keys: a checkpoint without them (the released one)
+  // gets spec/taihri.md's values; a model trained for another volume or focal names its own.
+  if (cfg.has("taihri_task")) {
+    Reader task = cfg.sub("taihri_task");
+    auto& k = c.task;
+    k.volume_x_min = task.get_or<double>("volume_x_min", k.volume_x_min);
+    k.volume_x_max = task.get_or<double>("volume_x_max", k.volume_x_max);
+    k.volume_y_min = task.get_or<double>("volume_y_min", k.volume_y_min);
+    k.volume_y_max = task.get_or<double>("volume_y_max", k.volume_y_max);
+    k.volume_z_min = task.get_or<double>("volume_z_min", k.volume_z_min);
+    k.volume_z_max = task.get_or<double>("volume_z_max", k.volume_z_max);
+    k.unified_focal = task.get_or<double>("unified_focal", k.unified_focal);
+    k.task_min_pixels = task.get_or<int64_t>("min_pixels", k.task_min_pixels);
+    k.task_max_pixels = task.get_or<int64_t>("max_pixels", k.task_max_pixels);
+    k.system_prompt = task.get_or<std::string>("system_prompt", k.system_prompt);
+  }
+
   fs::path pre_path = fs::path(dir) / "preprocessor_config.json";
   if (fs::exists(pre_path)) {
     json pre_json = read_json(pre_path);

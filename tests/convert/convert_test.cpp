@@ -146,6 +146,34 @@ TEST(Convert, FixtureConfigFieldByField) {
   EXPECT_GT(f.tokenizer_section().size(), 1000000u);
 }
 
+TEST(Convert, TaskSettingsDefaultToTaihriAndCanBeNamedInTheConfig) {
+  EXPECT_EQ(read_hf_config(kFixture).task.unified_focal, 1000.0);
+  EXPECT_EQ(read_hf_config(kFixture).task.system_prompt, "You are a helpful assistant");
+
+  TempDir dir("task");
+  nlohmann::json cfg = read_json(fs::path(kFixture) / "config.json");
+  cfg["taihri_task"] = {{"unified_focal", 200.0}, {"min_pixels", 4096}, {"max_pixels", 65536},
+                        {"system_prompt", ""}, {"volume_z_max", 3.5}};
+  write_json(dir.path() / "config.json", cfg);
+  TaskConfig task = read_hf_config(dir.path().string()).task;
+  EXPECT_EQ(task.unified_focal, 200.0);
+  EXPECT_EQ(task.task_min_pixels, 4096);
+  EXPECT_EQ(task.task_max_pixels, 65536);
+  EXPECT_EQ(task.system_prompt, "");
+  EXPECT_EQ(task.volume_z_max, 3.5);
+  EXPECT_EQ(task.volume_x_min, -2.5);
+
+  cfg["taihri_task"] = {{"unified_focal", -1.0}};
+  write_json(dir.path() / "config.json", cfg);
+  EXPECT_THROW(read_hf_config(dir.path().string()), Error);
+  cfg["taihri_task"] = {{"min_pixels", 100}, {"max_pixels", 50}};
+  write_json(dir.path() / "config.json", cfg);
+  EXPECT_THROW(read_hf_config(dir.path().string()), Error);
+  cfg["taihri_task"] = {{"unified_focal", "wide"}};
+  write_json(dir.path() / "config.json", cfg);
+  EXPECT_THROW(read_hf_config(dir.path().string()), Error);
+}
+
 TEST(Convert, ShardedCheckpointGivesTheSameFile) {
   TempDir dir("sharded");
   copy_configs(dir.path());
