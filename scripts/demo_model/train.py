@@ -1,0 +1,277 @@
+"""Trains the demo model: a small Qwen3-VL (ViT with DeepStack, Qwen3 decoder with MRoPE) on
+synthetic close-range images rendered on the fly (synth.py), in TAIHRI's prompts and output format
+(tasks.py), then exports a Hugging Face folder that `taihri convert` reads like any checkpoint.
+
+    /usr/bin/python3 scripts/demo_model/train.py --out /tmp/demo_train --minutes 100
+
+The run is time-boxed: the learning-rate schedule follows the elapsed fraction of --minutes, so a
+slower machine trains on fewer examples instead of running longer. A checkpoint is written every
+--checkpoint-minutes; --resume continues one.
+"""
+import argparse
+import json
+import math
+import os
+import time
+
+import numpy as np
+import torch
+
+import synth
+from build_tokenizer import ByteTokenizer, build as build_tokenizer_json
+from export_hf import export_hf
+from processor import preprocess
+from qwen3vl_torch import Qwen3VL, Qwen3VLConfig
+from tasks import ChatEncoder, answer_text, sample_request, NUM_BINS
+
+UNIFIED_FOCAL = 200.0
+# Focal-unified inputs are about 150-230 px wide; these limits keep smart_resize from
+# upscaling them or growing the encoder's grid beyond the learned position table (16x16).
+TASK_MIN_PIXELS = 8192
+TASK_MAX_PIXELS = 65536
+VOLUME = ((-2.5, 2.5), (-2.5, 2.5), (0.0, 4.0))
+
+TOKENIZER = ByteTokenizer()
+
+
+def demo_hf_config():
+    """config.json of the demo model (Hugging Face qwen3_vl layout)."""
+    tid = TOKENIZER.id
+    return {
+        "architectures": ["Qwen3VLForConditionalGeneration"],
+        "model_type": "qwen3_vl",
+        "image_token_id": tid("<|image_pad|>"),
+        "video_token_id": tid("<|video_pad|>"),
+        "vision_start_token_id": tid("<|vision_start|>"),
+        "vision_end_token_id": tid("<|vision_end|>"),
+        "tie_word_embeddings": True,
+        "text_config": {
+            "model_type": "qwen3_vl_text", "attention_bias": False, "attention_dropout": 0.0,
+            "bos_token_id": tid("<|endoftext|>"), "eos_token_id": tid("<|im_end|>"),
+            "head_dim": 64, "hidden_act": "silu", "hidden_size": 256, "intermediate_size": 768,
+            "max_position_embeddings": 4096, "num_attention_heads": 4, "num_hidden_layers": 4,
+            "num_key_value_heads": 2, "rms_norm_eps": 1e-6,
+            "rope_scaling": {"mrope_interleaved": True, "mrope_section": [12, 10, 10], "rope_type": "default"},
+            "rope_theta": 10000.0, "tie_word_embeddings": True, "vocab_size": TOKENIZER.vocab_size,
+        },
+        "vision_config": {
+            "model_type": "qwen3_vl", "deepstack_visual_indexes": [1, 2], "depth": 4,
+            "hidden_act": "gelu_pytorch_tanh", "hidden_size": 128, "in_channels": 3,
+            "intermediate_size": 512, "num_heads": 4, "num_position_embeddings": 256,
+            "out_hidden_size": 256, "patch_size": 16, "spatial_merge_size": 2, "temporal_patch_size": 2,
+        },
+    }
+
+
+def task_config():
+    (x0, x1), (y0, y1), (z0, z1) = VOLUME
+    return {"unified_focal": UNIFIED_FOCAL, "min_pixels": TASK_MIN_PIXELS, "max_pixels": TASK_MAX_PIXELS,
+            "system_prompt": "", "volume_x_min": x0, "volume_x_max": x1, "volume_y_min": y0,
+            "volume_y_max": y1, "volume_z_min": z0, "volume_z_max": z1}
+
+
+PREPROCESSOR = {
+    "min_pixels": TASK_MIN_PIXELS, "max_pixels": TASK_MAX_PIXELS, "patch_size": 16, "temporal_patch_size": 2,
+    "merge_size": 2, "image_mean": [0.5, 0.5, 0.5], "image_std": [0.5, 0.5, 0.5], "rescale_factor": 1 / 255,
+    "resample": 3, "do_resize": True, "do_rescale": True, "do_normalize": True, "do_convert_rgb": True,
+    "image_processor_type": "Qwen2VLImageProcessor",
+}
+
+
+def training_example(encoder, seed, split, index):
+    """One chat: rendered image -> pixel rows, ids, scored-position mask, the answer's joints."""
+    sample = synth.make_sample(seed, split, index, unified_focal=UNIFIED_FOCAL)
+    rng = np.random.default_rng([seed, index, 7 if split == "train" else 11])
+    prompt, joints = sample_request(rng)
+    height, width = sample.image.shape[:2]
+    answer = answer_text(joints, sample.joints2d, sample.joints3d, width, height, VOLUME)
+    pixels, grid = preprocess(sample.image, min_pixels=TASK_MIN_PIXELS, max_pixels=TASK_MAX_PIXELS)
+    image_tokens = int(np.prod(grid)) // 4
+    ids, mask = encoder.encode(prompt, image_tokens, answer)
+    return {"pixels": pixels, "grid": grid, "ids": ids, "mask": mask, "joints": joints,
+            "xyz": sample.joints3d}
+
+
+def collate(examples, pad_id):
+    length = max(len(e["ids"]) for e in examples)
+    ids = torch.full((len(examples), length), pad_id, dtype=torch.long)
+    attention = torch.zeros((len(examples), length), dtype=torch.long)
+    scored = torch.zeros((len(examples), length), dtype=torch.bool)
+    for b, e in enumerate(examples):
+        n = len(e["ids"])
+        ids[b, :n] = torch.from_numpy(e["ids"])
+        attention[b, :n] = 1
+        scored[b, :n] = torch.from_numpy(e["mask"])
+    pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
+    grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
+    return ids, attention, scored, pixels, grids
+
+
+def soft_targets(target_ids, vocab, bin0, sigma):
+    """One-hot targets, except bins: a Gaussian over neighbouring bins, so that a near miss costs
+    less than a far one (the bins are ordinal; the vocabulary does not know it)."""
+    q = torch.zeros((target_ids.numel(), vocab))
+    is_bin = (target_ids >= bin0) & (target_ids < bin0 + NUM_BINS)
+    plain = ~is_bin
+    q[plain.nonzero(as_tuple=True)[0], target_ids[plain]] = 1.0
+    if is_bin.any():
+        centre = (target_ids[is_bin] - bin0).float().unsqueeze(1)
+        n = torch.arange(NUM_BINS).float().unsqueeze(0)
+        g = torch.exp(-0.5 * ((n - centre) / sigma) ** 2)
+        q[is_bin.nonzero(as_tuple=True)[0], bin0:bin0 + NUM_BINS] = g / g.sum(1, keepdim=True)
+    return q
+
+
+def ordinal_bin_init(model, bin0, generator):
+    """Bins start with embeddings that vary smoothly with their value (sines of 16 periods from
+    2000 down to 20 bins, spread over all dimensions), so neighbouring bins begin close."""
+    emb = model.get_input_embeddings().weight
+    d = emb.shape[1]
+    n = torch.arange(NUM_BINS).float().unsqueeze(1)
+    periods = 2000.0 / (100.0 ** (torch.arange(16).float() / 15))
+    angles = 2 * math.pi * n / periods.unsqueeze(0)
+    features = torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
+    spread = torch.linalg.qr(torch.randn(d, 32, generator=generator))[0].T
+    with torch.no_grad():
+        scale = emb.std().item()
+        emb[bin0:bin0 + NUM_BINS] = scale * (0.3 * torch.randn(NUM_BINS, d, generator=generator)
+                                             + math.sqrt(d / 32) * features @ spread)
+
+
+def scored_loss(model, batch, bin0, sigma):
+    ids, attention, scored, pixels, grids = batch
+    hidden = model(ids, attention, pixels, grids, return_hidden=True)  # [B, L, D]
+    # Position t predicts token t + 1.
+    predict_at = scored[:, 1:]
+    h = hidden[:, :-1][predict_at]
+    target = ids[:, 1:][predict_at]
+    logits = h @ model.get_input_embeddings().weight.T
+    q = soft_targets(target, logits.shape[1], bin0, sigma)
+    loss = -(q * torch.log_softmax(logits, dim=-1)).sum(1).mean()
+    return loss, logits, target
+
+
+def bins_to_metres(n, lo, hi):
+    return n / (NUM_BINS - 1) * (hi - lo) + lo
+
+
+@torch.no_grad()
+def teacher_forced_error_mm(model, examples, pad_id, bin0):
+    """Mean 3D joint error of the argmax bins with the true answer as context: a cheap progress
+    signal (the real evaluation decodes free-running in C++)."""
+    model.eval()
+    errors = []
+    for start in range(0, len(examples), 8):
+        chunk = examples[start:start + 8]
+        _, logits, target = scored_loss(model, collate(chunk, pad_id), bin0, 1.0)
+        is_bin = (target >= bin0) & (target < bin0 + NUM_BINS)
+        guess = logits[:, bin0:bin0 + NUM_BINS].argmax(1)
+        offset = 0
+        bins = guess[is_bin].numpy()
+        for e in chunk:
+            k = len(e["joints"])
+            mine = bins[offset:offset + 5 * k]
+            offset += 5 * k
+            xyz_bins = mine[2 * k:].reshape(k, 3)
+            pred = np.stack([bins_to_metres(xyz_bins[:, a], *VOLUME[a]) for a in range(3)], axis=1)
+            errors.extend(np.linalg.norm(pred - e["xyz"][e["joints"]], axis=1))
+    model.train()
+    return 1000.0 * float(np.mean(errors))
+
+
+def learning_rate(fraction, peak, warmup=0.03, floor=0.05):
+    if fraction < warmup:
+        return peak * fraction / warmup
+    progress = min(1.0, (fraction - warmup) / (1 - warmup))
+    return peak * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="folder for checkpoints, log and the exported model")
+    parser.add_argument("--minutes", type=float, default=100.0)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=1.5e-3)
+    parser.add_argument("--sigma", type=float, default=4.0, help="bin label smoothing, in bins")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
+    parser.add_argument("--resume", action="store_true")
+    args = parser.parse_args()
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    os.makedirs(args.out, exist_ok=True)
+    hf_config = demo_hf_config()
+    model = Qwen3VL(Qwen3VLConfig.from_hf_dict(hf_config))
+    model.init_weights()
+    bin0 = TOKENIZER.id("<0>")
+    pad_id = TOKENIZER.id("<|endoftext|>")
+    ordinal_bin_init(model, bin0, torch.Generator().manual_seed(args.seed))
+    optimizer = torch.optim.AdamW(model.parameters(), lr=args.lr, betas=(0.9, 0.98), weight_decay=0.05)
+
+    ckpt_path = os.path.join(args.out, "checkpoint.pt")
+    step, trained_s, index = 0, 0.0, 0
+    if args.resume and os.path.exists(ckpt_path):
+        state = torch.load(ckpt_path)
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        step, trained_s, index = state["step"], state["trained_s"], state["index"]
+        print(f"resumed at step {step}, {trained_s / 60:.1f} min")
+
+    encoder = ChatEncoder(system_prompt="")
+    val = [training_example(encoder, args.seed, "val", i) for i in range(48)]
+    log = open(os.path.join(args.out, "train_log.jsonl"), "a")
+    budget_s = args.minutes * 60
+    last_ckpt = time.time()
+    losses = []
+    model.train()
+    while trained_s < budget_s:
+        t0 = time.time()
+        examples = [training_example(encoder, args.seed, "train", index + i) for i in range(args.batch)]
+        index += args.batch
+        data_s = time.time() - t0
+        lr = learning_rate(trained_s / budget_s, args.lr)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        loss, _, _ = scored_loss(model, collate(examples, pad_id), bin0, args.sigma)
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        optimizer.step()
+        step += 1
+        losses.append(loss.item())
+        trained_s += time.time() - t0
+        if step % 20 == 0:
+            record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
+                      "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
+                      "examples": index}
+            losses = []
+            if step % 200 == 0:
+                record["val_3d_mm_teacher_forced"] = round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)
+            print(json.dumps(record), flush=True)
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+        if time.time() - last_ckpt > args.checkpoint_minutes * 60:
+            torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "step": step,
+                        "trained_s": trained_s, "index": index}, ckpt_path)
+            last_ckpt = time.time()
+
+    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "step": step,
+                "trained_s": trained_s, "index": index}, ckpt_path)
+    final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index,
+             "val_3d_mm_teacher_forced": round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)}
+    print(json.dumps(final))
+    log.write(json.dumps(final) + "\n")
+    tokenizer_path = os.path.join(args.out, "tokenizer.json")
+    with open(tokenizer_path, "w", encoding="utf-8") as f:
+        json.dump(build_tokenizer_json(), f, ensure_ascii=False)
+    generation = {"bos_token_id": pad_id, "eos_token_id": [TOKENIZER.id("<|im_end|>"), pad_id],
+                  "pad_token_id": pad_id, "repetition_penalty": 1.0, "max_new_tokens": 512}
+    export_hf(model, hf_config, os.path.join(args.out, "hf"), tokenizer_path, PREPROCESSOR,
+              generation_dict=generation, extra_config={"taihri_task": task_config()})
+    print(f"exported {os.path.join(args.out, 'hf')}")
+
+
+if __name__ == "__main__":
+    main()
