@@ -89,7 +89,61 @@ def training_example(encoder, seed, split, index):
     image_tokens = int(np.prod(grid)) // 4
     ids, mask = encoder.encode(prompt, image_tokens, answer)
     return {"pixels": pixels, "grid": grid, "ids": ids, "mask": mask, "joints": joints,
-            "xyz": sample.joints3d}
+            "xyz": sample.joints3d, "cells": joint_cells(sample, grid)}
+
+
+def joint_cells(sample, grid):
+    """Targets of the training-only auxiliary head: per in-frame joint, the merged image token
+    whose 32x32 cell holds it (smart_resize scales the image proportionally, so the cell follows
+    from the joint's fraction of the image), its position as a fraction of the image and its 3D
+    location as a fraction of the interaction volume. Rows (token, joint, u, v, x, y, z)."""
+    _, grid_h, grid_w = (int(g) for g in np.asarray(grid).reshape(3))
+    rows_t, cols_t = grid_h // 2, grid_w // 2
+    height, width = sample.image.shape[:2]
+    (x0, x1), (y0, y1), (z0, z1) = VOLUME
+    cells = []
+    for j, ((u, v), (x, y, z)) in enumerate(zip(sample.joints2d, sample.joints3d)):
+        if not (0 <= u < width and 0 <= v < height):
+            continue
+        token = min(int(v / height * rows_t), rows_t - 1) * cols_t + min(int(u / width * cols_t), cols_t - 1)
+        cells.append((token, j, u / width, v / height, (x - x0) / (x1 - x0), (y - y0) / (y1 - y0),
+                      (z - z0) / (z1 - z0)))
+    return np.array(cells, dtype=np.float64).reshape(-1, 7)
+
+
+class JointCellHead(torch.nn.Module):
+    """Training-only dense supervision of the vision tower: from each merged image token (what the
+    decoder receives), whether each joint lies in its cell, and where (2D and 3D). The decoder
+    still has to learn to read these features; the head is not exported."""
+
+    def __init__(self, width, joints=len(synth.JOINT_NAMES)):
+        super().__init__()
+        self.joints = joints
+        self.proj = torch.nn.Linear(width, joints * 6)
+
+    def loss(self, image_embeds, cells):
+        pred = self.proj(image_embeds).view(-1, self.joints, 6)
+        presence = torch.zeros(pred.shape[:2])
+        token = torch.from_numpy(cells[:, 0].astype(np.int64))
+        joint = torch.from_numpy(cells[:, 1].astype(np.int64))
+        presence[token, joint] = 1.0
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(pred[..., 0], presence,
+                                                                   pos_weight=torch.tensor(8.0))
+        if len(cells) == 0:
+            return bce
+        where = torch.from_numpy(cells[:, 2:]).float()
+        return bce + 5.0 * (pred[token, joint, 1:] - where).abs().mean()
+
+
+class VisionTap:
+    """Keeps the merged image embeddings of the last forward pass (for JointCellHead)."""
+
+    def __init__(self, model):
+        self.image_embeds = None
+        model.model.visual.register_forward_hook(self._keep)
+
+    def _keep(self, module, inputs, output):
+        self.image_embeds = output[0]
 
 
 def collate(examples, pad_id):
@@ -104,7 +158,10 @@ def collate(examples, pad_id):
         scored[b, :n] = torch.from_numpy(e["mask"])
     pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
     grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
-    return ids, attention, scored, pixels, grids
+    # Joint cells with token indexes into the concatenated image tokens of the batch.
+    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+    cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
+    return ids, attention, scored, pixels, grids, cells
 
 
 def soft_targets(target_ids, vocab, bin0, sigma):
@@ -139,7 +196,7 @@ def ordinal_bin_init(model, bin0, generator):
 
 
 def scored_loss(model, batch, bin0, sigma):
-    ids, attention, scored, pixels, grids = batch
+    ids, attention, scored, pixels, grids, _ = batch
     hidden = model(ids, attention, pixels, grids, return_hidden=True)  # [B, L, D]
     # Position t predicts token t + 1.
     predict_at = scored[:, 1:]
@@ -179,6 +236,12 @@ def teacher_forced_error_mm(model, examples, pad_id, bin0):
     return 1000.0 * float(np.mean(errors))
 
 
+def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index):
+    torch.save({"model": model.state_dict(), "cell_head": cell_head.state_dict(), "optimizer": optimizer.state_dict(),
+                "step": step, "trained_s": trained_s, "index": index}, path + ".tmp")
+    os.replace(path + ".tmp", path)
+
+
 def learning_rate(fraction, peak, warmup=0.03, floor=0.05):
     if fraction < warmup:
         return peak * fraction / warmup
@@ -196,7 +259,9 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
+    parser.add_argument("--cell-weight", type=float, default=1.0, help="weight of the joint-cell loss")
     parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--export-only", action="store_true", help="export the checkpoint in --out and stop")
     args = parser.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -209,22 +274,33 @@ def main():
     pad_id = TOKENIZER.id("<|endoftext|>")
     ordinal_bin_init(model, bin0, torch.Generator().manual_seed(args.seed))
     optimizer = torch.optim.AdamW(model.parameters(), lr=args.lr, betas=(0.9, 0.98), weight_decay=0.05)
+    cell_head = JointCellHead(hf_config["text_config"]["hidden_size"])
+    tap = VisionTap(model)
 
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
     step, trained_s, index = 0, 0.0, 0
     if args.resume and os.path.exists(ckpt_path):
         state = torch.load(ckpt_path)
         model.load_state_dict(state["model"])
+        if "cell_head" in state:
+            optimizer.add_param_group({"params": list(cell_head.parameters())})
+            cell_head.load_state_dict(state["cell_head"])
         optimizer.load_state_dict(state["optimizer"])
         step, trained_s, index = state["step"], state["trained_s"], state["index"]
         print(f"resumed at step {step}, {trained_s / 60:.1f} min")
+    if len(optimizer.param_groups) == 1:
+        optimizer.add_param_group({"params": list(cell_head.parameters())})
+    if args.export_only:
+        model.load_state_dict(torch.load(ckpt_path)["model"])
+        export(model, hf_config, args.out)
+        return
 
     encoder = ChatEncoder(system_prompt="")
     val = [training_example(encoder, args.seed, "val", i) for i in range(48)]
     log = open(os.path.join(args.out, "train_log.jsonl"), "a")
     budget_s = args.minutes * 60
     last_ckpt = time.time()
-    losses = []
+    losses, cell_losses = [], []
     model.train()
     while trained_s < budget_s:
         t0 = time.time()
@@ -234,44 +310,53 @@ def main():
         lr = learning_rate(trained_s / budget_s, args.lr)
         for group in optimizer.param_groups:
             group["lr"] = lr
-        loss, _, _ = scored_loss(model, collate(examples, pad_id), bin0, args.sigma)
+        batch = collate(examples, pad_id)
+        answer_loss, _, _ = scored_loss(model, batch, bin0, args.sigma)
+        cell_loss = cell_head.loss(tap.image_embeds, batch[5])
+        loss = answer_loss + args.cell_weight * cell_loss
         optimizer.zero_grad()
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        torch.nn.utils.clip_grad_norm_(list(model.parameters()) + list(cell_head.parameters()), 1.0)
         optimizer.step()
         step += 1
-        losses.append(loss.item())
+        losses.append(answer_loss.item())
+        cell_losses.append(cell_loss.item())
         trained_s += time.time() - t0
         if step % 20 == 0:
             record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
+                      "cell_loss": round(float(np.mean(cell_losses)), 4),
                       "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
                       "examples": index}
-            losses = []
+            losses, cell_losses = [], []
             if step % 200 == 0:
                 record["val_3d_mm_teacher_forced"] = round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)
             print(json.dumps(record), flush=True)
             log.write(json.dumps(record) + "\n")
             log.flush()
         if time.time() - last_ckpt > args.checkpoint_minutes * 60:
-            torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "step": step,
-                        "trained_s": trained_s, "index": index}, ckpt_path)
+            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index)
             last_ckpt = time.time()
 
-    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "step": step,
-                "trained_s": trained_s, "index": index}, ckpt_path)
+    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index)
     final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index,
              "val_3d_mm_teacher_forced": round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)}
     print(json.dumps(final))
     log.write(json.dumps(final) + "\n")
-    tokenizer_path = os.path.join(args.out, "tokenizer.json")
+    export(model, hf_config, args.out)
+
+
+def export(model, hf_config, out):
+    """The Hugging Face folder out/hf, weights in bfloat16 like the released checkpoints: the
+    f32, q8 and q4 .taihri files are all converted from these exact values."""
+    tokenizer_path = os.path.join(out, "tokenizer.json")
     with open(tokenizer_path, "w", encoding="utf-8") as f:
         json.dump(build_tokenizer_json(), f, ensure_ascii=False)
+    pad_id = TOKENIZER.id("<|endoftext|>")
     generation = {"bos_token_id": pad_id, "eos_token_id": [TOKENIZER.id("<|im_end|>"), pad_id],
                   "pad_token_id": pad_id, "repetition_penalty": 1.0, "max_new_tokens": 512}
-    export_hf(model, hf_config, os.path.join(args.out, "hf"), tokenizer_path, PREPROCESSOR,
-              generation_dict=generation, extra_config={"taihri_task": task_config()})
-    print(f"exported {os.path.join(args.out, 'hf')}")
-
+    export_hf(model, hf_config, os.path.join(out, "hf"), tokenizer_path, PREPROCESSOR, generation_dict=generation,
+              extra_config={"taihri_task": task_config()}, dtype="bfloat16")
+    print(f"exported {os.path.join(out, 'hf')}")
 
 if __name__ == "__main__":
     main()
