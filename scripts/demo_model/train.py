@@ -146,6 +146,22 @@ class VisionTap:
         self.image_embeds = output[0]
 
 
+def vision_example(seed, index):
+    """An image for the joint-cell head alone: the vision tower learns from many more images per
+    step than the decoder reads, for a quarter of the step's time."""
+    sample = synth.make_sample(seed, "vision", index, unified_focal=UNIFIED_FOCAL)
+    pixels, grid = preprocess(sample.image, min_pixels=TASK_MIN_PIXELS, max_pixels=TASK_MAX_PIXELS)
+    return {"pixels": pixels, "grid": grid, "cells": joint_cells(sample, grid)}
+
+
+def collate_vision(examples):
+    pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
+    grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
+    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+    cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
+    return pixels, grids, cells
+
+
 def collate(examples, pad_id):
     length = max(len(e["ids"]) for e in examples)
     ids = torch.full((len(examples), length), pad_id, dtype=torch.long)
@@ -156,11 +172,8 @@ def collate(examples, pad_id):
         ids[b, :n] = torch.from_numpy(e["ids"])
         attention[b, :n] = 1
         scored[b, :n] = torch.from_numpy(e["mask"])
-    pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
-    grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
     # Joint cells with token indexes into the concatenated image tokens of the batch.
-    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
-    cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
+    pixels, grids, cells = collate_vision(examples)
     return ids, attention, scored, pixels, grids, cells
 
 
@@ -236,9 +249,9 @@ def teacher_forced_error_mm(model, examples, pad_id, bin0):
     return 1000.0 * float(np.mean(errors))
 
 
-def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index):
+def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index, extra_index):
     torch.save({"model": model.state_dict(), "cell_head": cell_head.state_dict(), "optimizer": optimizer.state_dict(),
-                "step": step, "trained_s": trained_s, "index": index}, path + ".tmp")
+                "step": step, "trained_s": trained_s, "index": index, "extra_index": extra_index}, path + ".tmp")
     os.replace(path + ".tmp", path)
 
 
@@ -260,6 +273,8 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
     parser.add_argument("--cell-weight", type=float, default=1.0, help="weight of the joint-cell loss")
+    parser.add_argument("--extra-images", type=int, default=48,
+                        help="images per step for the joint-cell head alone (vision tower only)")
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--export-only", action="store_true", help="export the checkpoint in --out and stop")
     args = parser.parse_args()
@@ -278,7 +293,7 @@ def main():
     tap = VisionTap(model)
 
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
-    step, trained_s, index = 0, 0.0, 0
+    step, trained_s, index, extra_index = 0, 0.0, 0, 0
     if args.resume and os.path.exists(ckpt_path):
         state = torch.load(ckpt_path)
         model.load_state_dict(state["model"])
@@ -287,6 +302,7 @@ def main():
             cell_head.load_state_dict(state["cell_head"])
         optimizer.load_state_dict(state["optimizer"])
         step, trained_s, index = state["step"], state["trained_s"], state["index"]
+        extra_index = state.get("extra_index", 0)
         print(f"resumed at step {step}, {trained_s / 60:.1f} min")
     if len(optimizer.param_groups) == 1:
         optimizer.add_param_group({"params": list(cell_head.parameters())})
@@ -313,6 +329,12 @@ def main():
         batch = collate(examples, pad_id)
         answer_loss, _, _ = scored_loss(model, batch, bin0, args.sigma)
         cell_loss = cell_head.loss(tap.image_embeds, batch[5])
+        if args.extra_images:
+            extra = [vision_example(args.seed, extra_index + i) for i in range(args.extra_images)]
+            extra_index += args.extra_images
+            pixels, grids, cells = collate_vision(extra)
+            image_embeds, _ = model.model.visual(pixels, grids)
+            cell_loss = cell_loss + cell_head.loss(image_embeds, cells)
         loss = answer_loss + args.cell_weight * cell_loss
         optimizer.zero_grad()
         loss.backward()
@@ -334,10 +356,10 @@ def main():
             log.write(json.dumps(record) + "\n")
             log.flush()
         if time.time() - last_ckpt > args.checkpoint_minutes * 60:
-            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index)
+            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
             last_ckpt = time.time()
 
-    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index)
+    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
     final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index,
              "val_3d_mm_teacher_forced": round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)}
     print(json.dumps(final))
