@@ -4,7 +4,7 @@
   synth.py's format) and baseline.json, the training set's mean pose that the C++ test
   (tests/demo/demo_model_test.cpp) must beat twice over;
 - apps/demo/images/: a few native-resolution camera frames (focal 400-1400 px) with their
-  intrinsics and a prompt each, for the README's first command.
+  intrinsics, a prompt and the ground truth each, for the README's first command.
 
     /usr/bin/python3 scripts/demo_model/make_eval_data.py --repo .
 """
@@ -60,24 +60,32 @@ def write_baseline(out_dir, seed):
         json.dump(baseline, f, indent=1)
 
 
-def write_demo_images(out_dir, seed):
-    """Native frames of the demo split with all of the shoulders and arms in view."""
+def write_demo_images(out_dir, repo, seed):
+    """Native frames of the demo split with the shoulders and arms in view; frameK.json holds the
+    camera and prompt, ground_truth.jsonl the joints in `taihri eval`'s format (image paths as
+    scripts/demo.sh passes them, relative to the repository)."""
     os.makedirs(out_dir, exist_ok=True)
     arms = [16, 17, 18, 19, 20, 21]
     index = 0
+    truth = []
     for k, prompt in enumerate(DEMO_PROMPTS):
         while True:
             s = synth.make_sample(seed, "demo", index, native=True)
             index += 1
             if s.visible[arms].all() and s.pose in ("handshake", "standing", "reaching", "waving"):
                 break
-        name = f"frame{k}"
-        Image.fromarray(s.image).save(os.path.join(out_dir, name + ".png"), compress_level=9)
-        meta = {"image": name + ".png", "fx": round(s.fx, 3), "fy": round(s.fy, 3), "cx": round(s.cx, 3),
-                "cy": round(s.cy, 3), "prompt": prompt,
-                "joints3d": np.round(s.joints3d, 5).tolist(), "joints2d": np.round(s.joints2d, 2).tolist()}
-        with open(os.path.join(out_dir, name + ".json"), "w") as f:
-            json.dump(meta, f, indent=1)
+        name = f"frame{k}.png"
+        Image.fromarray(s.image).save(os.path.join(out_dir, name), compress_level=9)
+        camera = {"image": name, "fx": round(s.fx, 3), "fy": round(s.fy, 3), "cx": round(s.cx, 3),
+                  "cy": round(s.cy, 3), "prompt": prompt}
+        with open(os.path.join(out_dir, f"frame{k}.json"), "w") as f:
+            json.dump(camera, f, indent=1)
+        path = os.path.relpath(os.path.join(out_dir, name), repo)
+        truth.append({"image": path,
+                      "joints_3d": {n: np.round(s.joints3d[j], 5).tolist() for j, n in enumerate(synth.JOINT_NAMES)},
+                      "joints_2d": {n: np.round(s.joints2d[j], 2).tolist() for j, n in enumerate(synth.JOINT_NAMES)}})
+    with open(os.path.join(out_dir, "ground_truth.jsonl"), "w") as f:
+        f.writelines(json.dumps(t) + "\n" for t in truth)
 
 
 def main():
@@ -88,7 +96,7 @@ def main():
     test_dir = os.path.join(args.repo, "tests", "data", "synthetic-test")
     write_test_split(test_dir, args.seed)
     write_baseline(test_dir, args.seed)
-    write_demo_images(os.path.join(args.repo, "apps", "demo", "images"), args.seed)
+    write_demo_images(os.path.join(args.repo, "apps", "demo", "images"), args.repo, args.seed)
 
 
 if __name__ == "__main__":
