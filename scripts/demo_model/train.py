@@ -135,6 +135,68 @@ class JointCellHead(torch.nn.Module):
         return bce + 5.0 * (pred[token, joint, 1:] - where).abs().mean()
 
 
+def use_linear_patch_embed(model):
+    """The patch embedding's Conv3d (kernel = stride) is a Linear over the flattened 1536-row; with
+    training-time backward passes torch's CPU Conv3d is about 3x slower here. Same weights, so
+    the export is unchanged."""
+    proj = model.model.visual.patch_embed.proj
+
+    def forward(pixel_values):
+        return torch.nn.functional.linear(pixel_values.reshape(pixel_values.shape[0], -1),
+                                          proj.weight.reshape(proj.out_channels, -1), proj.bias)
+
+    model.model.visual.patch_embed.forward = forward
+
+
+@torch.no_grad()
+def cell_accuracy(model, cell_head, images):
+    """Share of in-frame joints whose most confident token is the one that holds them."""
+    model.eval()
+    pixels, grids, cells = collate_vision(images)
+    embeds, _ = model.model.visual(pixels, grids)
+    pred = cell_head.proj(embeds).view(-1, cell_head.joints, 6)[..., 0]
+    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+    hits = 0
+    for b, e in enumerate(images):
+        block = pred[offsets[b]:offsets[b + 1]]
+        hits += sum(int(block[:, int(j)].argmax()) == int(t) for t, j in e["cells"][:, :2])
+    model.train()
+    return hits / max(1, sum(len(e["cells"]) for e in images))
+
+
+def train_vision(model, cell_head, optimizer, args, log):
+    """Phase 1 (--vision-minutes): the vision tower and the joint-cell head alone, constant
+    learning rate, so that the decoder later reads features that already localise joints."""
+    val = [vision_example(args.seed + 1, i) for i in range(32)]
+    for group in optimizer.param_groups:
+        group["lr"] = args.vision_lr
+    start, step, index = time.time(), 0, 0
+    losses = []
+    while time.time() - start < args.vision_minutes * 60:
+        images = [vision_example(args.seed, 10_000_000 + index + i) for i in range(args.vision_batch)]
+        index += args.vision_batch
+        pixels, grids, cells = collate_vision(images)
+        embeds, _ = model.model.visual(pixels, grids)
+        loss = cell_head.loss(embeds, cells)
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(list(model.parameters()) + list(cell_head.parameters()), 1.0)
+        optimizer.step()
+        step += 1
+        losses.append(loss.item())
+        if step % 50 == 0:
+            record = {"vision_step": step, "vision_minutes": round((time.time() - start) / 60, 2),
+                      "cell_loss": round(float(np.mean(losses)), 4), "images": index}
+            if step % 200 == 0:
+                record["cell_accuracy"] = round(cell_accuracy(model, cell_head, val), 3)
+            losses = []
+            print(json.dumps(record), flush=True)
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+    print(json.dumps({"vision_done_steps": step, "cell_accuracy": round(cell_accuracy(model, cell_head, val), 3)}),
+          flush=True)
+
+
 class VisionTap:
     """Keeps the merged image embeddings of the last forward pass (for JointCellHead)."""
 
@@ -273,6 +335,12 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
     parser.add_argument("--cell-weight", type=float, default=1.0, help="weight of the joint-cell loss")
+    parser.add_argument("--vision-minutes", type=float, default=0.0,
+                        help="first train the vision tower and joint-cell head alone for this long")
+    parser.add_argument("--vision-batch", type=int, default=64)
+    parser.add_argument("--vision-lr", type=float, default=1e-3)
+    parser.add_argument("--fresh-schedule", action="store_true",
+                        help="on --resume, start a new warm-up and cosine over the remaining minutes")
     parser.add_argument("--extra-images", type=int, default=48,
                         help="images per step for the joint-cell head alone (vision tower only)")
     parser.add_argument("--resume", action="store_true")
@@ -311,10 +379,15 @@ def main():
         export(model, hf_config, args.out)
         return
 
+    use_linear_patch_embed(model)
+    log = open(os.path.join(args.out, "train_log.jsonl"), "a")
+    if args.vision_minutes > 0:
+        train_vision(model, cell_head, optimizer, args, log)
+        save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
     encoder = ChatEncoder(system_prompt="")
     val = [training_example(encoder, args.seed, "val", i) for i in range(48)]
-    log = open(os.path.join(args.out, "train_log.jsonl"), "a")
     budget_s = args.minutes * 60
+    schedule_start = trained_s if args.fresh_schedule else 0.0
     last_ckpt = time.time()
     losses, cell_losses = [], []
     model.train()
@@ -323,7 +396,7 @@ def main():
         examples = [training_example(encoder, args.seed, "train", index + i) for i in range(args.batch)]
         index += args.batch
         data_s = time.time() - t0
-        lr = learning_rate(trained_s / budget_s, args.lr)
+        lr = learning_rate((trained_s - schedule_start) / (budget_s - schedule_start), args.lr)
         for group in optimizer.param_groups:
             group["lr"] = lr
         batch = collate(examples, pad_id)
