@@ -164,15 +164,21 @@ def cell_accuracy(model, cell_head, images):
     return hits / max(1, sum(len(e["cells"]) for e in images))
 
 
-def train_vision(model, cell_head, optimizer, args, log):
+def train_vision(model, cell_head, optimizer, args, log, save, first_image):
     """Phase 1 (--vision-minutes): the vision tower and the joint-cell head alone, constant
-    learning rate, so that the decoder later reads features that already localise joints."""
+    learning rate, so that the decoder later reads features that already localise joints. Its
+    images are indexes 10,000,000 + first_image on of the "vision" split (--extra-images draws
+    from 0 on), so resumed phases never repeat an image."""
     val = [vision_example(args.seed + 1, i) for i in range(32)]
     for group in optimizer.param_groups:
         group["lr"] = args.vision_lr
-    start, step, index = time.time(), 0, 0
+    start, step, index = time.time(), 0, first_image
+    last_save = start
     losses = []
     while time.time() - start < args.vision_minutes * 60:
+        if time.time() - last_save > args.checkpoint_minutes * 60:
+            save(index)
+            last_save = time.time()
         images = [vision_example(args.seed, 10_000_000 + index + i) for i in range(args.vision_batch)]
         index += args.vision_batch
         pixels, grids, cells = collate_vision(images)
@@ -195,6 +201,7 @@ def train_vision(model, cell_head, optimizer, args, log):
             log.flush()
     print(json.dumps({"vision_done_steps": step, "cell_accuracy": round(cell_accuracy(model, cell_head, val), 3)}),
           flush=True)
+    return index
 
 
 class VisionTap:
@@ -311,9 +318,10 @@ def teacher_forced_error_mm(model, examples, pad_id, bin0):
     return 1000.0 * float(np.mean(errors))
 
 
-def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index, extra_index):
+def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index, extra_index, vision_images=0):
     torch.save({"model": model.state_dict(), "cell_head": cell_head.state_dict(), "optimizer": optimizer.state_dict(),
-                "step": step, "trained_s": trained_s, "index": index, "extra_index": extra_index}, path + ".tmp")
+                "step": step, "trained_s": trained_s, "index": index, "extra_index": extra_index,
+                "vision_images": vision_images}, path + ".tmp")
     os.replace(path + ".tmp", path)
 
 
@@ -361,7 +369,7 @@ def main():
     tap = VisionTap(model)
 
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
-    step, trained_s, index, extra_index = 0, 0.0, 0, 0
+    step, trained_s, index, extra_index, vision_images = 0, 0.0, 0, 0, 0
     if args.resume and os.path.exists(ckpt_path):
         state = torch.load(ckpt_path)
         model.load_state_dict(state["model"])
@@ -371,6 +379,8 @@ def main():
         optimizer.load_state_dict(state["optimizer"])
         step, trained_s, index = state["step"], state["trained_s"], state["index"]
         extra_index = state.get("extra_index", 0)
+        # The first vision phase (session 3) kept no count; it used 21,632 images.
+        vision_images = state.get("vision_images", 21_632 if "cell_head" in state else 0)
         print(f"resumed at step {step}, {trained_s / 60:.1f} min")
     if len(optimizer.param_groups) == 1:
         optimizer.add_param_group({"params": list(cell_head.parameters())})
@@ -381,9 +391,12 @@ def main():
 
     use_linear_patch_embed(model)
     log = open(os.path.join(args.out, "train_log.jsonl"), "a")
+    def save(images):
+        save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index, images)
+
     if args.vision_minutes > 0:
-        train_vision(model, cell_head, optimizer, args, log)
-        save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
+        vision_images = train_vision(model, cell_head, optimizer, args, log, save, vision_images)
+        save(vision_images)
     encoder = ChatEncoder(system_prompt="")
     val = [training_example(encoder, args.seed, "val", i) for i in range(48)]
     budget_s = args.minutes * 60
@@ -429,10 +442,11 @@ def main():
             log.write(json.dumps(record) + "\n")
             log.flush()
         if time.time() - last_ckpt > args.checkpoint_minutes * 60:
-            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
+            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index,
+                            vision_images)
             last_ckpt = time.time()
 
-    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index)
+    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index, vision_images)
     final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index,
              "val_3d_mm_teacher_forced": round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)}
     print(json.dumps(final))
