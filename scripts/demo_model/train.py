@@ -184,10 +184,7 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         pixels, grids, cells = collate_vision(images)
         embeds, _ = model.model.visual(pixels, grids)
         loss = cell_head.loss(embeds, cells)
-        optimizer.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(list(model.parameters()) + list(cell_head.parameters()), 1.0)
-        optimizer.step()
+        optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(loss.item())
         if step % 50 == 0:
@@ -318,6 +315,13 @@ def teacher_forced_error_mm(model, examples, pad_id, bin0):
     return 1000.0 * float(np.mean(errors))
 
 
+def optimizer_step(optimizer, loss, parameters):
+    optimizer.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(parameters, 1.0)
+    optimizer.step()
+
+
 def save_checkpoint(path, model, cell_head, optimizer, step, trained_s, index, extra_index, vision_images=0):
     torch.save({"model": model.state_dict(), "cell_head": cell_head.state_dict(), "optimizer": optimizer.state_dict(),
                 "step": step, "trained_s": trained_s, "index": index, "extra_index": extra_index,
@@ -422,10 +426,7 @@ def main():
             image_embeds, _ = model.model.visual(pixels, grids)
             cell_loss = cell_loss + cell_head.loss(image_embeds, cells)
         loss = answer_loss + args.cell_weight * cell_loss
-        optimizer.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(list(model.parameters()) + list(cell_head.parameters()), 1.0)
-        optimizer.step()
+        optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(answer_loss.item())
         cell_losses.append(cell_loss.item())
