@@ -420,6 +420,9 @@ class TextAttention(nn.Module):
         self.o_proj = nn.Linear(self.num_heads * self.head_dim, cfg.hidden_size, bias=bias)
         self.q_norm = RMSNorm(self.head_dim, cfg.rms_norm_eps)
         self.k_norm = RMSNorm(self.head_dim, cfg.rms_norm_eps)
+        # Training can supervise where a head looks (train.py's pointer loss): set keep_probs.
+        self.keep_probs = False
+        self.probs = None
 
     def forward(self, x, cos, sin, mask):
         b, l, _ = x.shape
@@ -433,7 +436,10 @@ class TextAttention(nn.Module):
         k = k.repeat_interleave(rep, dim=1)
         v = v.repeat_interleave(rep, dim=1)
         scores = torch.matmul(q, k.transpose(-1, -2)) * self.head_dim ** -0.5 + mask
-        out = torch.matmul(torch.softmax(scores, dim=-1, dtype=torch.float32).to(q.dtype), v)
+        probs = torch.softmax(scores, dim=-1, dtype=torch.float32).to(q.dtype)
+        if self.keep_probs:
+            self.probs = probs
+        out = torch.matmul(probs, v)
         return self.o_proj(out.transpose(1, 2).reshape(b, l, -1))
 
 

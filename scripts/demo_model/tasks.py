@@ -103,12 +103,14 @@ class ChatEncoder:
         self.tok = ByteTokenizer()
         self.system_prompt = system_prompt
         self.image_pad = self.tok.id("<|image_pad|>")
+        head = ""
+        if system_prompt:
+            head = f"<|im_start|>system\n{system_prompt}<|im_end|>\n"
+        self.before_image = self.tok.encode(head + "<|im_start|>user\n<|vision_start|>")
+        self.image_start = len(self.before_image)  # position of the first image token
 
     def encode(self, prompt, image_tokens, answer):
-        head = ""
-        if self.system_prompt:
-            head = f"<|im_start|>system\n{self.system_prompt}<|im_end|>\n"
-        before = self.tok.encode(head + "<|im_start|>user\n<|vision_start|>")
+        before = self.before_image
         after = self.tok.encode("<|vision_end|>" + prompt + "<|im_end|>\n<|im_start|>assistant\n")
         answer_ids = self.tok.encode(answer)
         ids = before + [self.image_pad] * image_tokens + after + answer_ids

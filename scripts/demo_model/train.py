@@ -88,8 +88,27 @@ def training_example(encoder, seed, split, index):
     pixels, grid = preprocess(sample.image, min_pixels=TASK_MIN_PIXELS, max_pixels=TASK_MAX_PIXELS)
     image_tokens = int(np.prod(grid)) // 4
     ids, mask = encoder.encode(prompt, image_tokens, answer)
+    cells = joint_cells(sample, grid)
     return {"pixels": pixels, "grid": grid, "ids": ids, "mask": mask, "joints": joints,
-            "xyz": sample.joints3d, "cells": joint_cells(sample, grid)}
+            "xyz": sample.joints3d, "uv": sample.joints2d[joints], "size": (width, height), "cells": cells,
+            "pointers": pointer_targets(ids, encoder.image_start, cells)}
+
+
+JOINT_IDS = {TOKENIZER.id(f"<|{name}|>"): j for j, name in enumerate(synth.JOINT_NAMES)}
+BIN0 = TOKENIZER.id("<0>")
+
+
+def pointer_targets(ids, image_start, cells):
+    """(query position, key position) pairs for the pointer loss: every position whose next token
+    is a bin of an in-frame joint, and the image token whose cell holds that joint."""
+    cell_of = {int(j): int(t) for t, j in cells[:, :2]}
+    pairs, joint = [], None
+    for t, token in enumerate(ids.tolist()):
+        if token in JOINT_IDS:
+            joint = JOINT_IDS[token]
+        elif BIN0 <= token < BIN0 + NUM_BINS and joint in cell_of:
+            pairs.append((t - 1, image_start + cell_of[joint]))
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
 
 
 def joint_cells(sample, grid):
@@ -121,7 +140,7 @@ class JointCellHead(torch.nn.Module):
         self.joints = joints
         self.proj = torch.nn.Linear(width, joints * 6)
 
-    def loss(self, image_embeds, cells):
+    def loss(self, image_embeds, cells, grids):
         pred = self.proj(image_embeds).view(-1, self.joints, 6)
         presence = torch.zeros(pred.shape[:2])
         token = torch.from_numpy(cells[:, 0].astype(np.int64))
@@ -131,8 +150,19 @@ class JointCellHead(torch.nn.Module):
                                                                    pos_weight=torch.tensor(8.0))
         if len(cells) == 0:
             return bce
+        # Each joint also competes across its image's tokens, which is what the decoder's choice is.
+        offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+        image = np.searchsorted(offsets, cells[:, 0], side="right") - 1
+        across = []
+        for b in range(len(offsets) - 1):
+            rows = np.nonzero(image == b)[0]
+            if len(rows):
+                logits = pred[offsets[b]:offsets[b + 1], joint[rows], 0].T  # [joints, tokens]
+                across.append(torch.nn.functional.cross_entropy(logits, token[rows] - int(offsets[b]),
+                                                                reduction="sum"))
+        token_ce = torch.stack(across).sum() / len(cells)
         where = torch.from_numpy(cells[:, 2:]).float()
-        return bce + 5.0 * (pred[token, joint, 1:] - where).abs().mean()
+        return bce + token_ce + 5.0 * (pred[token, joint, 1:] - where).abs().mean()
 
 
 def use_linear_patch_embed(model):
@@ -169,7 +199,7 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
     learning rate, so that the decoder later reads features that already localise joints. Its
     images are indexes 10,000,000 + first_image on of the "vision" split (--extra-images draws
     from 0 on), so resumed phases never repeat an image."""
-    val = [vision_example(args.seed + 1, i) for i in range(32)]
+    val = [vision_example(args.seed + 1, i) for i in range(96)]
     for group in optimizer.param_groups:
         group["lr"] = args.vision_lr
     start, step, index = time.time(), 0, first_image
@@ -183,7 +213,7 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         index += args.vision_batch
         pixels, grids, cells = collate_vision(images)
         embeds, _ = model.model.visual(pixels, grids)
-        loss = cell_head.loss(embeds, cells)
+        loss = cell_head.loss(embeds, cells, grids)
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(loss.item())
@@ -240,7 +270,9 @@ def collate(examples, pad_id):
         scored[b, :n] = torch.from_numpy(e["mask"])
     # Joint cells with token indexes into the concatenated image tokens of the batch.
     pixels, grids, cells = collate_vision(examples)
-    return ids, attention, scored, pixels, grids, cells
+    pointers = np.concatenate([np.column_stack([np.full(len(e["pointers"]), b), e["pointers"]])
+                               for b, e in enumerate(examples)]).reshape(-1, 3)
+    return ids, attention, scored, pixels, grids, cells, pointers
 
 
 def soft_targets(target_ids, vocab, bin0, sigma):
@@ -274,8 +306,19 @@ def ordinal_bin_init(model, bin0, generator):
                                              + math.sqrt(d / 32) * features @ spread)
 
 
+POINTER_LAYER = 1
+
+
+def pointer_loss(model, pointers):
+    """Teaches head 0 of decoder layer POINTER_LAYER to look at the image token that holds the joint
+    whose bin comes next: the decoder then only has to read the place off that token."""
+    probs = model.model.language_model.layers[POINTER_LAYER].self_attn.probs  # [B, H, L, L]
+    p = probs[pointers[:, 0], 0, pointers[:, 1], pointers[:, 2]]
+    return -torch.log(p + 1e-6).mean(), float((p > 0.5).float().mean())
+
+
 def scored_loss(model, batch, bin0, sigma):
-    ids, attention, scored, pixels, grids, _ = batch
+    ids, attention, scored, pixels, grids = batch[:5]
     hidden = model(ids, attention, pixels, grids, return_hidden=True)  # [B, L, D]
     # Position t predicts token t + 1.
     predict_at = scored[:, 1:]
@@ -292,11 +335,11 @@ def bins_to_metres(n, lo, hi):
 
 
 @torch.no_grad()
-def teacher_forced_error_mm(model, examples, pad_id, bin0):
-    """Mean 3D joint error of the argmax bins with the true answer as context: a cheap progress
-    signal (the real evaluation decodes free-running in C++)."""
+def teacher_forced_errors(model, examples, pad_id, bin0):
+    """Mean 3D (mm) and 2D (px) joint errors of the argmax bins with the true answer as context: a
+    cheap progress signal (the real evaluation decodes free-running in C++)."""
     model.eval()
-    errors = []
+    errors, errors_2d = [], []
     for start in range(0, len(examples), 8):
         chunk = examples[start:start + 8]
         _, logits, target = scored_loss(model, collate(chunk, pad_id), bin0, 1.0)
@@ -311,8 +354,10 @@ def teacher_forced_error_mm(model, examples, pad_id, bin0):
             xyz_bins = mine[2 * k:].reshape(k, 3)
             pred = np.stack([bins_to_metres(xyz_bins[:, a], *VOLUME[a]) for a in range(3)], axis=1)
             errors.extend(np.linalg.norm(pred - e["xyz"][e["joints"]], axis=1))
+            uv = mine[:2 * k].reshape(k, 2) / (NUM_BINS - 1) * np.array(e["size"], dtype=float)
+            errors_2d.extend(np.linalg.norm(uv - e["uv"], axis=1))
     model.train()
-    return 1000.0 * float(np.mean(errors))
+    return round(1000.0 * float(np.mean(errors)), 1), round(float(np.mean(errors_2d)), 1)
 
 
 def optimizer_step(optimizer, loss, parameters):
@@ -347,6 +392,7 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
     parser.add_argument("--cell-weight", type=float, default=1.0, help="weight of the joint-cell loss")
+    parser.add_argument("--pointer-weight", type=float, default=0.5, help="weight of the decoder pointer loss")
     parser.add_argument("--vision-minutes", type=float, default=0.0,
                         help="first train the vision tower and joint-cell head alone for this long")
     parser.add_argument("--vision-batch", type=int, default=64)
@@ -406,7 +452,8 @@ def main():
     budget_s = args.minutes * 60
     schedule_start = trained_s if args.fresh_schedule else 0.0
     last_ckpt = time.time()
-    losses, cell_losses = [], []
+    losses, cell_losses, pointer_hits = [], [], []
+    model.model.language_model.layers[POINTER_LAYER].self_attn.keep_probs = True
     model.train()
     while trained_s < budget_s:
         t0 = time.time()
@@ -418,27 +465,30 @@ def main():
             group["lr"] = lr
         batch = collate(examples, pad_id)
         answer_loss, _, _ = scored_loss(model, batch, bin0, args.sigma)
-        cell_loss = cell_head.loss(tap.image_embeds, batch[5])
+        cell_loss = cell_head.loss(tap.image_embeds, batch[5], batch[4])
+        point_loss, point_hits = pointer_loss(model, batch[6])
         if args.extra_images:
             extra = [vision_example(args.seed, extra_index + i) for i in range(args.extra_images)]
             extra_index += args.extra_images
             pixels, grids, cells = collate_vision(extra)
             image_embeds, _ = model.model.visual(pixels, grids)
-            cell_loss = cell_loss + cell_head.loss(image_embeds, cells)
-        loss = answer_loss + args.cell_weight * cell_loss
+            cell_loss = cell_loss + cell_head.loss(image_embeds, cells, grids)
+        loss = answer_loss + args.cell_weight * cell_loss + args.pointer_weight * point_loss
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(answer_loss.item())
         cell_losses.append(cell_loss.item())
+        pointer_hits.append(point_hits)
         trained_s += time.time() - t0
         if step % 20 == 0:
             record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
                       "cell_loss": round(float(np.mean(cell_losses)), 4),
-                      "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
+                      "pointer_hits": round(float(np.mean(pointer_hits)), 3), "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
                       "examples": index}
-            losses, cell_losses = [], []
+            losses, cell_losses, pointer_hits = [], [], []
             if step % 200 == 0:
-                record["val_3d_mm_teacher_forced"] = round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)
+                record["val_3d_mm_teacher_forced"], record["val_2d_px_teacher_forced"] = \
+                    teacher_forced_errors(model, val, pad_id, bin0)
             print(json.dumps(record), flush=True)
             log.write(json.dumps(record) + "\n")
             log.flush()
@@ -448,8 +498,9 @@ def main():
             last_ckpt = time.time()
 
     save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index, vision_images)
-    final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index,
-             "val_3d_mm_teacher_forced": round(teacher_forced_error_mm(model, val, pad_id, bin0), 1)}
+    final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index}
+    final["val_3d_mm_teacher_forced"], final["val_2d_px_teacher_forced"] = teacher_forced_errors(model, val, pad_id,
+                                                                                               bin0)
     print(json.dumps(final))
     log.write(json.dumps(final) + "\n")
     export(model, hf_config, args.out)
