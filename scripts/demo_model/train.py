@@ -314,7 +314,7 @@ def pointer_loss(model, pointers):
     whose bin comes next: the decoder then only has to read the place off that token."""
     probs = model.model.language_model.layers[POINTER_LAYER].self_attn.probs  # [B, H, L, L]
     p = probs[pointers[:, 0], 0, pointers[:, 1], pointers[:, 2]]
-    return -torch.log(p + 1e-6).mean(), float((p > 0.5).float().mean())
+    return -torch.log(p + 1e-6).mean(), float(p.mean())
 
 
 def scored_loss(model, batch, bin0, sigma):
@@ -328,6 +328,15 @@ def scored_loss(model, batch, bin0, sigma):
     q = soft_targets(target, logits.shape[1], bin0, sigma)
     loss = -(q * torch.log_softmax(logits, dim=-1)).sum(1).mean()
     return loss, logits, target
+
+
+def bin_value_loss(logits, target, bin0):
+    """Mean |expected bin - true bin| / 1000 over the bin positions (softmax over the bins alone):
+    unlike the cross-entropy, its gradient says in which direction a wrong guess lies."""
+    is_bin = (target >= bin0) & (target < bin0 + NUM_BINS)
+    p = torch.softmax(logits[is_bin, bin0:bin0 + NUM_BINS], dim=-1)
+    expected = p @ torch.arange(NUM_BINS, dtype=p.dtype)
+    return (expected - (target[is_bin] - bin0).to(p.dtype)).abs().mean() / NUM_BINS
 
 
 def bins_to_metres(n, lo, hi):
@@ -393,6 +402,7 @@ def main():
     parser.add_argument("--checkpoint-minutes", type=float, default=10.0)
     parser.add_argument("--cell-weight", type=float, default=1.0, help="weight of the joint-cell loss")
     parser.add_argument("--pointer-weight", type=float, default=0.5, help="weight of the decoder pointer loss")
+    parser.add_argument("--value-weight", type=float, default=10.0, help="weight of the expected-bin loss")
     parser.add_argument("--vision-minutes", type=float, default=0.0,
                         help="first train the vision tower and joint-cell head alone for this long")
     parser.add_argument("--vision-batch", type=int, default=64)
@@ -452,7 +462,7 @@ def main():
     budget_s = args.minutes * 60
     schedule_start = trained_s if args.fresh_schedule else 0.0
     last_ckpt = time.time()
-    losses, cell_losses, pointer_hits = [], [], []
+    losses, cell_losses, pointer_masses, value_losses = [], [], [], []
     model.model.language_model.layers[POINTER_LAYER].self_attn.keep_probs = True
     model.train()
     while trained_s < budget_s:
@@ -464,28 +474,32 @@ def main():
         for group in optimizer.param_groups:
             group["lr"] = lr
         batch = collate(examples, pad_id)
-        answer_loss, _, _ = scored_loss(model, batch, bin0, args.sigma)
+        answer_loss, logits, target = scored_loss(model, batch, bin0, args.sigma)
+        value_loss = bin_value_loss(logits, target, bin0)
         cell_loss = cell_head.loss(tap.image_embeds, batch[5], batch[4])
-        point_loss, point_hits = pointer_loss(model, batch[6])
+        point_loss, point_mass = pointer_loss(model, batch[6])
         if args.extra_images:
             extra = [vision_example(args.seed, extra_index + i) for i in range(args.extra_images)]
             extra_index += args.extra_images
             pixels, grids, cells = collate_vision(extra)
             image_embeds, _ = model.model.visual(pixels, grids)
             cell_loss = cell_loss + cell_head.loss(image_embeds, cells, grids)
-        loss = answer_loss + args.cell_weight * cell_loss + args.pointer_weight * point_loss
+        loss = (answer_loss + args.cell_weight * cell_loss + args.pointer_weight * point_loss
+                + args.value_weight * value_loss)
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(answer_loss.item())
         cell_losses.append(cell_loss.item())
-        pointer_hits.append(point_hits)
+        pointer_masses.append(point_mass)
+        value_losses.append(value_loss.item())
         trained_s += time.time() - t0
         if step % 20 == 0:
             record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
                       "cell_loss": round(float(np.mean(cell_losses)), 4),
-                      "pointer_hits": round(float(np.mean(pointer_hits)), 3), "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
+                      "pointer_mass": round(float(np.mean(pointer_masses)), 3),
+                      "bin_error": round(1000 * float(np.mean(value_losses)), 1), "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
                       "examples": index}
-            losses, cell_losses, pointer_hits = [], [], []
+            losses, cell_losses, pointer_masses, value_losses = [], [], [], []
             if step % 200 == 0:
                 record["val_3d_mm_teacher_forced"], record["val_2d_px_teacher_forced"] = \
                     teacher_forced_errors(model, val, pad_id, bin0)
