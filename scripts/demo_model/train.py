@@ -101,7 +101,7 @@ BIN0 = TOKENIZER.id("<0>")
 def pointer_targets(ids, image_start, cells):
     """(query position, key position) pairs for the pointer loss: every position whose next token
     is a bin of an in-frame joint, and the image token whose cell holds that joint."""
-    cell_of = {int(j): int(t) for t, j in cells[:, :2]}
+    cell_of = {int(j): int(t) for t, j in cells[cells[:, 7] == 1, :2]}
     pairs, joint = [], None
     for t, token in enumerate(ids.tolist()):
         if token in JOINT_IDS:
@@ -115,7 +115,9 @@ def joint_cells(sample, grid):
     """Targets of the training-only auxiliary head: per in-frame joint, the merged image token
     whose 32x32 cell holds it (smart_resize scales the image proportionally, so the cell follows
     from the joint's fraction of the image), its position as a fraction of the image and its 3D
-    location as a fraction of the interaction volume. Rows (token, joint, u, v, x, y, z)."""
+    location as a fraction of the interaction volume. The 8 neighbouring tokens also learn where
+    the joint is (exact = 0), so a decoder that looks one cell off still reads the right place.
+    Rows (token, joint, u, v, x, y, z, exact)."""
     _, grid_h, grid_w = (int(g) for g in np.asarray(grid).reshape(3))
     rows_t, cols_t = grid_h // 2, grid_w // 2
     height, width = sample.image.shape[:2]
@@ -124,10 +126,14 @@ def joint_cells(sample, grid):
     for j, ((u, v), (x, y, z)) in enumerate(zip(sample.joints2d, sample.joints3d)):
         if not (0 <= u < width and 0 <= v < height):
             continue
-        token = min(int(v / height * rows_t), rows_t - 1) * cols_t + min(int(u / width * cols_t), cols_t - 1)
-        cells.append((token, j, u / width, v / height, (x - x0) / (x1 - x0), (y - y0) / (y1 - y0),
-                      (z - z0) / (z1 - z0)))
-    return np.array(cells, dtype=np.float64).reshape(-1, 7)
+        row, col = min(int(v / height * rows_t), rows_t - 1), min(int(u / width * cols_t), cols_t - 1)
+        where = (u / width, v / height, (x - x0) / (x1 - x0), (y - y0) / (y1 - y0), (z - z0) / (z1 - z0))
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                r, c = row + dr, col + dc
+                if 0 <= r < rows_t and 0 <= c < cols_t:
+                    cells.append((r * cols_t + c, j) + where + (float(dr == 0 and dc == 0),))
+    return np.array(cells, dtype=np.float64).reshape(-1, 8)
 
 
 class JointCellHead(torch.nn.Module):
@@ -142,6 +148,7 @@ class JointCellHead(torch.nn.Module):
 
     def loss(self, image_embeds, cells, grids):
         pred = self.proj(image_embeds).view(-1, self.joints, 6)
+        neighbours, cells = cells, cells[cells[:, 7] == 1]
         presence = torch.zeros(pred.shape[:2])
         token = torch.from_numpy(cells[:, 0].astype(np.int64))
         joint = torch.from_numpy(cells[:, 1].astype(np.int64))
@@ -161,8 +168,10 @@ class JointCellHead(torch.nn.Module):
                 across.append(torch.nn.functional.cross_entropy(logits, token[rows] - int(offsets[b]),
                                                                 reduction="sum"))
         token_ce = torch.stack(across).sum() / len(cells)
-        where = torch.from_numpy(cells[:, 2:]).float()
-        return bce + token_ce + 5.0 * (pred[token, joint, 1:] - where).abs().mean()
+        around = torch.from_numpy(neighbours[:, 0].astype(np.int64))
+        around_joint = torch.from_numpy(neighbours[:, 1].astype(np.int64))
+        where = torch.from_numpy(neighbours[:, 2:7]).float()
+        return bce + token_ce + 5.0 * (pred[around, around_joint, 1:] - where).abs().mean()
 
 
 def use_linear_patch_embed(model):
@@ -189,9 +198,10 @@ def cell_accuracy(model, cell_head, images):
     hits = 0
     for b, e in enumerate(images):
         block = pred[offsets[b]:offsets[b + 1]]
-        hits += sum(int(block[:, int(j)].argmax()) == int(t) for t, j in e["cells"][:, :2])
+        exact = e["cells"][e["cells"][:, 7] == 1]
+        hits += sum(int(block[:, int(j)].argmax()) == int(t) for t, j in exact[:, :2])
     model.train()
-    return hits / max(1, sum(len(e["cells"]) for e in images))
+    return hits / max(1, sum(int((e["cells"][:, 7] == 1).sum()) for e in images))
 
 
 def train_vision(model, cell_head, optimizer, args, log, save, first_image):
@@ -254,7 +264,7 @@ def collate_vision(examples):
     pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
     grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
     offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
-    cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
+    cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
     return pixels, grids, cells
 
 
