@@ -99,16 +99,20 @@ BIN0 = TOKENIZER.id("<0>")
 
 
 def pointer_targets(ids, image_start, cells):
-    """(query position, key position) pairs for the pointer loss: every position whose next token
-    is a bin of an in-frame joint, and the image token whose cell holds that joint."""
+    """(query position, key position, layer) rows for the pointer loss, the key being the image
+    token whose cell holds an in-frame joint: in layer 0, the joint's own name token in the answer
+    (whose embedding says which joint, so the query needs no context); in layer 1, every position
+    whose next token is one of that joint's bins."""
     cell_of = {int(j): int(t) for t, j in cells[cells[:, 7] == 1, :2]}
-    pairs, joint = [], None
+    rows, joint = [], None
     for t, token in enumerate(ids.tolist()):
         if token in JOINT_IDS:
             joint = JOINT_IDS[token]
+            if joint in cell_of:
+                rows.append((t, image_start + cell_of[joint], 0))
         elif BIN0 <= token < BIN0 + NUM_BINS and joint in cell_of:
-            pairs.append((t - 1, image_start + cell_of[joint]))
-    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+            rows.append((t - 1, image_start + cell_of[joint], 1))
+    return np.array(rows, dtype=np.int64).reshape(-1, 3)
 
 
 def joint_cells(sample, grid):
@@ -281,7 +285,7 @@ def collate(examples, pad_id):
     # Joint cells with token indexes into the concatenated image tokens of the batch.
     pixels, grids, cells = collate_vision(examples)
     pointers = np.concatenate([np.column_stack([np.full(len(e["pointers"]), b), e["pointers"]])
-                               for b, e in enumerate(examples)]).reshape(-1, 3)
+                               for b, e in enumerate(examples)]).reshape(-1, 4)
     return ids, attention, scored, pixels, grids, cells, pointers
 
 
@@ -316,15 +320,21 @@ def ordinal_bin_init(model, bin0, generator):
                                              + math.sqrt(d / 32) * features @ spread)
 
 
-POINTER_LAYER = 1
+POINTER_LAYERS = (0, 1)
 
 
 def pointer_loss(model, pointers):
-    """Teaches head 0 of decoder layer POINTER_LAYER to look at the image token that holds the joint
-    whose bin comes next: the decoder then only has to read the place off that token."""
-    probs = model.model.language_model.layers[POINTER_LAYER].self_attn.probs  # [B, H, L, L]
-    p = probs[pointers[:, 0], 0, pointers[:, 1], pointers[:, 2]]
-    return -torch.log(p + 1e-6).mean(), float(p.mean())
+    """Teaches head 0 of decoder layers 0 and 1 (pointer_targets) to look at the image token that
+    holds the joint being answered: the decoder then only has to read the place off that token.
+    Returns the loss and each layer's mean attention on that token."""
+    losses, masses = [], []
+    for layer in POINTER_LAYERS:
+        probs = model.model.language_model.layers[layer].self_attn.probs  # [B, H, L, L]
+        rows = pointers[pointers[:, 3] == layer]
+        p = probs[rows[:, 0], 0, rows[:, 1], rows[:, 2]]
+        losses.append(-torch.log(p + 1e-6).mean())
+        masses.append(round(float(p.mean()), 3))
+    return torch.stack(losses).mean(), masses
 
 
 def scored_loss(model, batch, bin0, sigma):
@@ -473,7 +483,8 @@ def main():
     schedule_start = trained_s if args.fresh_schedule else 0.0
     last_ckpt = time.time()
     losses, cell_losses, pointer_masses, value_losses = [], [], [], []
-    model.model.language_model.layers[POINTER_LAYER].self_attn.keep_probs = True
+    for layer in POINTER_LAYERS:
+        model.model.language_model.layers[layer].self_attn.keep_probs = True
     model.train()
     while trained_s < budget_s:
         t0 = time.time()
@@ -506,7 +517,7 @@ def main():
         if step % 20 == 0:
             record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
                       "cell_loss": round(float(np.mean(cell_losses)), 4),
-                      "pointer_mass": round(float(np.mean(pointer_masses)), 3),
+                      "pointer_mass": np.round(np.mean(pointer_masses, axis=0), 3).tolist(),
                       "bin_error": round(1000 * float(np.mean(value_losses)), 1), "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
                       "examples": index}
             losses, cell_losses, pointer_masses, value_losses = [], [], [], []
