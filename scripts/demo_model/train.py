@@ -390,7 +390,7 @@ def teacher_forced_errors(model, examples, pad_id, bin0):
 
 
 def optimizer_step(optimizer, loss, parameters):
-    optimizer.zero_grad()
+    optimizer.zero_grad(set_to_none=True)  # AdamW then leaves parameters without gradients alone
     loss.backward()
     torch.nn.utils.clip_grad_norm_(parameters, 1.0)
     optimizer.step()
