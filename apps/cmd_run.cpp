@@ -29,7 +29,8 @@ constexpr const char* kUsage =
     "                  [--json out.json] [--overlay out.png | --overlay-dir DIR] [--extrinsics cam_to_base.json]\n"
     "                  [--task hand_shake|shoulder_massage|hug|lift_from_wheelchair] [--threads N] [--crop N]\n"
     "                  [--box on|off|optional] [--max-tokens N] [--repetition-penalty P] [--any-order]\n"
-    "                  [--min-pixels N] [--max-pixels N] [--unconstrained] [--no-jump-forward] [--verbose]\n"
+    "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
+    "                  [--no-jump-forward] [--verbose]\n"
     "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n";
 
 taihri::RgbImage load_image(const std::string& path) {
@@ -74,7 +75,7 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   taihri::app::Flags flags(args,
                            {"model", "image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints",
                             "json", "overlay", "overlay-dir", "extrinsics", "task", "threads", "crop", "box",
-                            "max-tokens", "repetition-penalty", "min-pixels", "max-pixels"},
+                            "max-tokens", "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding"},
                            {"any-order", "unconstrained", "no-jump-forward", "verbose", "help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr, "%s", kUsage);
@@ -121,6 +122,11 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   o.any_order = flags.has("any-order");
   o.constrained = !flags.has("unconstrained");
   o.jump_forward = !flags.has("no-jump-forward");
+  if (auto b = flags.get("bin-decoding")) {
+    if (*b == "argmax") o.bin_decoding = taihri::BinDecoding::kArgmax;
+    else if (*b == "median") o.bin_decoding = taihri::BinDecoding::kMedian;
+    else throw Error("--bin-decoding must be argmax or median");
+  }
   if (o.crop < 0 || o.max_new_tokens < 0 || o.min_pixels < 0 || o.max_pixels < 0) {
     throw Error("--crop, --max-tokens, --min-pixels and --max-pixels must not be negative");
   }

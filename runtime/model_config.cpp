@@ -4,6 +4,7 @@
 #include <cstring>
 #include <map>
 #include <sstream>
+#include <string_view>
 #include <variant>
 
 #include "runtime/model_file.h"
@@ -185,6 +186,7 @@ void visit_fields(ModelConfig& c, Visitor&& v) {
   v("task.min_pixels", c.task.task_min_pixels);
   v("task.max_pixels", c.task.task_max_pixels);
   v("task.system_prompt", c.task.system_prompt);
+  v("task.bin_decoding", c.task.bin_decoding);
 }
 
 template <typename T>
@@ -219,6 +221,8 @@ ModelConfig parse_config(std::span<const uint8_t> bytes) {
   visit_fields(config, [&](const char* key, auto& value) {
     using T = std::decay_t<decltype(value)>;
     auto it = fields.find(key);
+    // Fields added after the first files were written keep their default when absent.
+    if (it == fields.end() && std::string_view(key) == "task.bin_decoding") return;
     if (it == fields.end()) throw Error(std::string("config section lacks field '") + key + "'");
     const T* stored = std::get_if<T>(&it->second);
     if (!stored) throw Error(std::string("config field '") + key + "' has the wrong type");
@@ -301,6 +305,9 @@ void validate_config(const ModelConfig& c) {
   if (!(c.task.unified_focal > 0) || !std::isfinite(c.task.unified_focal)) fail("task.unified_focal must be positive");
   if (c.task.task_min_pixels <= 0 || c.task.task_max_pixels < c.task.task_min_pixels) {
     fail("task pixel limits are inconsistent");
+  }
+  if (c.task.bin_decoding != "argmax" && c.task.bin_decoding != "median") {
+    fail("task.bin_decoding must be \"argmax\" or \"median\", got \"" + c.task.bin_decoding + "\"");
   }
 }
 

@@ -86,6 +86,9 @@ struct TaskConfig {
   int64_t task_min_pixels = 12544;
   int64_t task_max_pixels = 2007040;
   std::string system_prompt = "You are a helpful assistant";
+  // "argmax" or "median": the default of RequestOptions::bin_decoding. Files written before
+  // this field existed read as "argmax".
+  std::string bin_decoding = "argmax";
 };
 
 struct ModelConfig {

@@ -78,6 +78,7 @@ struct Session::Impl {
   std::unique_ptr<VisionEncoder> vision;
   std::unique_ptr<TextSession> text;
   std::shared_ptr<const grammar::Grammar> grammar;
+  std::vector<int16_t> bin_value;  // per id: N of the whole-bin token <N>, or -1
   std::unique_ptr<kernels::ThreadPool> pool;
   std::mutex mutex;
   double load_ms = 0;
@@ -108,6 +109,7 @@ std::unique_ptr<Session> Session::open(const std::string& model_path, const Sess
   impl->text = std::make_unique<TextSession>(*impl->weights);
   impl->grammar = grammar::Grammar::compile(
       grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
+  impl->bin_value = grammar::bin_values(*impl->grammar);
   impl->pool = std::make_unique<kernels::ThreadPool>(options.threads);
   impl->vision->set_thread_pool(impl->pool.get());
   impl->text->set_thread_pool(impl->pool.get());
@@ -128,6 +130,11 @@ std::string Session::describe() const {
     << "threads: " << impl_->pool->size() << "\n"
     << "grammar: " << g.states << " states, " << g.token_edges << " token edges, " << g.table_bytes / 1024
     << " KiB\n"
+    << "bin decoding: " << c.task.bin_decoding
+    << (std::count(impl_->bin_value.begin(), impl_->bin_value.end(), int16_t(-1)) ==
+                int64_t(impl_->bin_value.size())
+            ? " (bins are digit-spelled in this vocabulary: argmax)\n"
+            : "\n")
     << "loaded in " << impl_->load_ms << " ms\n";
   return s.str();
 }
@@ -256,7 +263,8 @@ RopeIndex extended_rope(const RopeIndex& prompt, int64_t extra) {
 }  // namespace
 
 // Greedy decoding under the TAIHRI grammar, from the prefill on. Each step picks the best allowed
-// id of the penalised logits; a run of forced tokens (the grammar allows one continuation) is
+// id of the penalised logits (or, with median bin decoding, the median of a choice among whole-bin
+// tokens); a run of forced tokens (the grammar allows one continuation) is
 // appended without choosing and, with jump_forward, fed to the decoder in one batched pass
 // together with the token chosen before it. Each pass already knows the set the next choice is
 // made from, so with sparse_logits its lm_head computes only those rows.
@@ -300,6 +308,10 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
   // Tokens appended since the last forward pass: a sampled token and the forced run after it go
   // through the decoder together.
   std::vector<int64_t> pending;
+  const BinDecoding bins = options.bin_decoding != BinDecoding::kModelDefault ? options.bin_decoding
+                           : file.config().task.bin_decoding == "median"      ? BinDecoding::kMedian
+                                                                               : BinDecoding::kArgmax;
+  std::vector<float> scores;
   auto append = [&](int32_t id) {
     state.advance(id);
     out.push_back(id);
@@ -346,18 +358,17 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
       else feed_one_by_one(allowed);
       pending.clear();
     }
-    int32_t best = -1;
-    float best_score = -INFINITY;
+    scores.resize(allowed.ids.size());
+    bool all_bins = allowed.ids.size() > 1;
     for (size_t i = 0; i < allowed.ids.size(); ++i) {
       const int32_t id = allowed.ids[i];
       float s = logits[sparse ? i : size_t(id)];
       if (penalty != 1.0f && seen.count(id)) s = penalised(s, penalty);
-      if (best < 0 || s > best_score) {
-        best = id;
-        best_score = s;
-      }
+      scores[i] = s;
+      all_bins = all_bins && bin_value[size_t(id)] >= 0;
     }
-    append(best);
+    append(bins == BinDecoding::kMedian && all_bins ? grammar::median_bin(scores, allowed.ids, bin_value)
+                                                    : grammar::argmax_sparse(scores, allowed.ids));
   }
   if (!prefilled) throw Error("the grammar finished before the first choice");
   timings.decode_ms = ms_since(t_decode);

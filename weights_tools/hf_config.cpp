@@ -148,6 +148,7 @@ ModelConfig read_hf_config(const std::string& dir) {
     k.task_min_pixels = task.get_or<int64_t>("min_pixels", k.task_min_pixels);
     k.task_max_pixels = task.get_or<int64_t>("max_pixels", k.task_max_pixels);
     k.system_prompt = task.get_or<std::string>("system_prompt", k.system_prompt);
+    k.bin_decoding = task.get_or<std::string>("bin_decoding", k.bin_decoding);
   }
 
   fs::path pre_path = fs::path(dir) / "preprocessor_config.json";

@@ -35,6 +35,12 @@ struct ImageView {
 
 enum class BoxMode { kOff, kOn, kOptional };
 
+// How a constrained answer chooses a coordinate bin where the vocabulary has whole-bin tokens
+// (<0>..<999>): the argmax, as transformers' greedy decoding, or the median of the bins'
+// distribution (docs/grammar.md, "Bin decoding"). Elsewhere, and for digit-spelled bins, the
+// argmax.
+enum class BinDecoding { kModelDefault, kArgmax, kMedian };
+
 struct RequestOptions {
   BoxMode box = BoxMode::kOptional;
   int64_t max_new_tokens = 0;       // 0: the model's generation default
@@ -46,6 +52,7 @@ struct RequestOptions {
   bool constrained = true;          // grammar-constrained decoding (false: free text)
   bool jump_forward = true;         // run forced tokens in one batched forward pass
   bool sparse_logits = true;        // constrained: compute only the allowed lm_head rows
+  BinDecoding bin_decoding = BinDecoding::kModelDefault;  // the model file's task.bin_decoding
 };
 
 struct Request {

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <limits>
 #include <mutex>
 #include <string>
 #include <unordered_map>
+#include <utility>
 
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
@@ -956,6 +958,41 @@ int32_t argmax_sparse(std::span<const float> values, std::span<const int32_t> id
     if (values[i] > values[best]) best = i;
   }
   return ids[best];
+}
+
+std::vector<int16_t> bin_values(const Grammar& grammar) {
+  std::vector<int16_t> value(size_t(grammar.logits_width()), -1);
+  for (int n = 0; n < 1000; ++n) {
+    // Appended piece by piece: GCC 12 warns (-Wrestrict, a known false positive) on "<" + ... + ">".
+    std::string lexeme(1, '<');
+    lexeme += std::to_string(n);
+    lexeme += '>';
+    if (auto id = grammar.atomic_token(lexeme)) value[size_t(*id)] = int16_t(n);
+  }
+  return value;
+}
+
+int32_t median_bin(std::span<const float> values, std::span<const int32_t> ids,
+                   std::span<const int16_t> bin_value) {
+  if (ids.empty() || values.size() != ids.size()) throw Error("median_bin: bad sizes");
+  std::vector<std::pair<int16_t, size_t>> order(ids.size());
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const int32_t id = ids[i];
+    if (id < 0 || size_t(id) >= bin_value.size() || bin_value[size_t(id)] < 0) {
+      throw Error("median_bin: id " + std::to_string(id) + " is not a bin token");
+    }
+    order[i] = {bin_value[size_t(id)], i};
+  }
+  std::sort(order.begin(), order.end());
+  const float top = *std::max_element(values.begin(), values.end());
+  double total = 0;
+  for (float v : values) total += std::exp(double(v) - top);
+  double cumulative = 0;
+  for (const auto& [value, i] : order) {
+    cumulative += std::exp(double(values[i]) - top);
+    if (cumulative >= 0.5 * total) return ids[i];
+  }
+  return ids[order.back().second];
 }
 
 }  // namespace taihri::grammar

@@ -176,4 +176,14 @@ int32_t argmax_allowed(std::span<const float> logits, std::span<const int32_t> a
 // The same when only the allowed rows were computed: values[i] is the logit of ids[i].
 int32_t argmax_sparse(std::span<const float> values, std::span<const int32_t> ids);
 
+// Per id of the grammar's vocabulary (logits_width entries): the value N of the whole-bin added
+// token <N>, or -1. All -1 where the vocabulary spells bins with ordinary digit tokens.
+std::vector<int16_t> bin_values(const Grammar& grammar);
+// The median bin of softmax(values) over ids (values[i] is the logit of ids[i], every id a bin
+// token of `bin_value`): the first bin, in value order, at which the cumulative probability
+// reaches one half. Unlike the argmax it stays inside the body of a spread distribution when a
+// sharp mode sits elsewhere (a clipped border bin). Throws taihri::Error when an id is no bin.
+int32_t median_bin(std::span<const float> values, std::span<const int32_t> ids,
+                   std::span<const int16_t> bin_value);
+
 }  // namespace taihri::grammar

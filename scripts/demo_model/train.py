@@ -66,7 +66,7 @@ def demo_hf_config():
 def task_config():
     (x0, x1), (y0, y1), (z0, z1) = VOLUME
     return {"unified_focal": UNIFIED_FOCAL, "min_pixels": TASK_MIN_PIXELS, "max_pixels": TASK_MAX_PIXELS,
-            "system_prompt": "", "volume_x_min": x0, "volume_x_max": x1, "volume_y_min": y0,
+            "system_prompt": "", "bin_decoding": "median", "volume_x_min": x0, "volume_x_max": x1, "volume_y_min": y0,
             "volume_y_max": y1, "volume_z_min": z0, "volume_z_max": z1}
 
 

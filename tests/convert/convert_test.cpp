@@ -153,7 +153,7 @@ TEST(Convert, TaskSettingsDefaultToTaihriAndCanBeNamedInTheConfig) {
   TempDir dir("task");
   nlohmann::json cfg = read_json(fs::path(kFixture) / "config.json");
   cfg["taihri_task"] = {{"unified_focal", 200.0}, {"min_pixels", 4096}, {"max_pixels", 65536},
-                        {"system_prompt", ""}, {"volume_z_max", 3.5}};
+                        {"system_prompt", ""}, {"volume_z_max", 3.5}, {"bin_decoding", "median"}};
   write_json(dir.path() / "config.json", cfg);
   TaskConfig task = read_hf_config(dir.path().string()).task;
   EXPECT_EQ(task.unified_focal, 200.0);
@@ -162,6 +162,8 @@ TEST(Convert, TaskSettingsDefaultToTaihriAndCanBeNamedInTheConfig) {
   EXPECT_EQ(task.system_prompt, "");
   EXPECT_EQ(task.volume_z_max, 3.5);
   EXPECT_EQ(task.volume_x_min, -2.5);
+  EXPECT_EQ(task.bin_decoding, "median");
+  EXPECT_EQ(read_hf_config(kFixture).task.bin_decoding, "argmax");
 
   cfg["taihri_task"] = {{"unified_focal", -1.0}};
   write_json(dir.path() / "config.json", cfg);
@@ -170,6 +172,9 @@ TEST(Convert, TaskSettingsDefaultToTaihriAndCanBeNamedInTheConfig) {
   write_json(dir.path() / "config.json", cfg);
   EXPECT_THROW(read_hf_config(dir.path().string()), Error);
   cfg["taihri_task"] = {{"unified_focal", "wide"}};
+  write_json(dir.path() / "config.json", cfg);
+  EXPECT_THROW(read_hf_config(dir.path().string()), Error);
+  cfg["taihri_task"] = {{"bin_decoding", "mode"}};
   write_json(dir.path() / "config.json", cfg);
   EXPECT_THROW(read_hf_config(dir.path().string()), Error);
 }

@@ -382,5 +382,46 @@ TEST(Stats, TablesAreSmall) {
   }
 }
 
+TEST(BinDecoding, BinValuesFollowTheWholeBinTokens) {
+  const std::vector<int16_t> taihri = bin_values(*grammar(Kind::kTaihri));
+  ASSERT_EQ(int64_t(taihri.size()), grammar(Kind::kTaihri)->logits_width());
+  EXPECT_EQ(taihri[151956], 261);
+  EXPECT_EQ(std::count_if(taihri.begin(), taihri.end(), [](int16_t v) { return v >= 0; }), 1000);
+  EXPECT_EQ(taihri[151693], -1);  // <|left_wrist|>
+  const std::vector<int16_t> rex = bin_values(*grammar(Kind::kRex));
+  EXPECT_EQ(rex[150643], 0);
+  EXPECT_EQ(rex[151642], 999);
+  const std::vector<int16_t> stock = bin_values(*grammar(Kind::kStock));
+  EXPECT_EQ(std::count(stock.begin(), stock.end(), int16_t(-1)), grammar(Kind::kStock)->logits_width());
+}
+
+TEST(BinDecoding, MedianStaysInTheBodyOfASpreadDistribution) {
+  const std::vector<int16_t> value = bin_values(*grammar(Kind::kTaihri));
+  const int32_t bin0 = *grammar(Kind::kTaihri)->atomic_token("<0>");
+  std::vector<int32_t> ids;
+  for (int32_t id = 0; id < int32_t(value.size()); ++id) {
+    if (value[size_t(id)] >= 0) ids.push_back(id);
+  }
+  ASSERT_EQ(ids.size(), 1000u);
+  for (int n = 0; n < 1000; ++n) ASSERT_EQ(value[size_t(ids[size_t(n)])], n);
+  // 30% on the border bin 0, 70% spread evenly over bins 400..599: the argmax is the border, the
+  // median the bin where the cumulative mass reaches one half (0.3 + 58 * 0.0035 at bin 457).
+  std::vector<float> logits(1000, -1e9f);
+  logits[0] = std::log(0.30f);
+  for (int n = 400; n < 600; ++n) logits[size_t(n)] = std::log(0.70f / 200);
+  EXPECT_EQ(argmax_sparse(logits, ids), bin0);
+  EXPECT_EQ(value[size_t(median_bin(logits, ids, value))], 457);
+  // A symmetric single mode: median = argmax.
+  for (int n = 0; n < 1000; ++n) logits[size_t(n)] = -0.5f * float((n - 612) * (n - 612)) / 25.0f;
+  EXPECT_EQ(median_bin(logits, ids, value), argmax_sparse(logits, ids));
+  // The order of the ids does not matter; a subset is its own distribution.
+  std::vector<int32_t> some = {ids[900], ids[10], ids[500]};
+  const std::vector<float> some_logits = {0.0f, 0.0f, 0.0f};
+  EXPECT_EQ(median_bin(some_logits, some, value), ids[500]);
+  const std::vector<int32_t> not_bins = {151693, ids[3]};
+  EXPECT_THROW(median_bin(std::vector<float>{0.0f, 0.0f}, not_bins, value), Error);
+  EXPECT_THROW(median_bin(std::vector<float>{0.0f}, some, value), Error);
+}
+
 }  // namespace
 }  // namespace taihri::grammar::test

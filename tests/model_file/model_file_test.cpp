@@ -1,6 +1,7 @@
 // The .taihri container: round trips, and clean failures on every kind of damage.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -234,6 +235,24 @@ TEST(ModelConfig, MissingFieldIsReported) {
   EXPECT_NO_THROW(parse_config(bytes));
   bytes.resize(bytes.size() - 40);
   EXPECT_THROW(parse_config(bytes), Error);
+}
+
+// Files written before task.bin_decoding existed end at task.system_prompt: they read as argmax.
+TEST(ModelConfig, BinDecodingIsOptionalAndChecked) {
+  ModelConfig c = small_config();
+  c.task.bin_decoding = "median";
+  std::vector<uint8_t> bytes = serialize_config(c);
+  EXPECT_EQ(parse_config(bytes).task.bin_decoding, "median");
+  // The field is the last one; cut at its 2-byte key length, the section is an older writer's.
+  const std::string key = "task.bin_decoding";
+  auto at = std::search(bytes.begin(), bytes.end(), key.begin(), key.end());
+  ASSERT_NE(at, bytes.end());
+  bytes.erase(at - 2, bytes.end());
+  EXPECT_EQ(parse_config(bytes).task.bin_decoding, "argmax");
+  c.task.bin_decoding = "mean";
+  EXPECT_THROW(validate_config(c), Error);
+  c.task.bin_decoding = "argmax";
+  EXPECT_NO_THROW(validate_config(c));
 }
 
 }  // namespace

@@ -189,6 +189,49 @@ TEST(Session, SparseLogitsChangeOnlyTheWork) {
   }
 }
 
+// Median bin decoding changes bin choices only, and only where bins are whole tokens: the stock
+// vocabulary spells them with digits (argmax, the same text), the TAIHRI one has <0>..<999>.
+// A random model's bin distributions are nearly flat, so their medians sit near the middle of
+// the allowed range (for the box's far corner, which the grammar keeps at or beyond the near
+// one, the middle of [near, 999]) while their argmaxes are scattered over it.
+TEST(Session, MedianBinDecodingChoosesWholeBinTokensOnly) {
+  Request r = small_request();
+  r.joints = {"right_shoulder", "right_elbow", "right_wrist", "left_hip"};
+  r.options.box = BoxMode::kOn;
+  const Result stock_argmax = stock_session().run(r);
+  r.options.bin_decoding = BinDecoding::kMedian;
+  EXPECT_EQ(stock_session().run(r).keypoints.raw_text, stock_argmax.keypoints.raw_text);
+
+  const Result median = taihri_vocab_session().run(r);
+  r.options.bin_decoding = BinDecoding::kArgmax;
+  const Result argmax = taihri_vocab_session().run(r);
+  r.options.bin_decoding = BinDecoding::kModelDefault;  // the tiny model's task.bin_decoding: argmax
+  EXPECT_EQ(taihri_vocab_session().run(r).keypoints.raw_text, argmax.keypoints.raw_text);
+  expect_complete(median, r.joints);
+  ASSERT_TRUE(median.keypoints.box.has_value()) << median.keypoints.raw_text;
+  EXPECT_NE(median.keypoints.raw_text, argmax.keypoints.raw_text);
+  auto bins = [](const std::string& text) {
+    std::vector<int> out;
+    for (size_t at = text.find('<'); at != std::string::npos; at = text.find('<', at + 1)) {
+      if (at + 1 < text.size() && std::isdigit(static_cast<unsigned char>(text[at + 1]))) {
+        out.push_back(std::stoi(text.substr(at + 1)));
+      }
+    }
+    return out;
+  };
+  const std::vector<int> median_bins = bins(median.keypoints.raw_text);
+  ASSERT_EQ(median_bins.size(), 4u + 4 * 5);
+  for (size_t i = 0; i < median_bins.size(); ++i) {
+    const int middle = i == 2 || i == 3 ? (median_bins[i - 2] + 999) / 2 : 500;
+    EXPECT_NEAR(median_bins[i], middle, 150) << i << ": " << median.keypoints.raw_text;
+  }
+  std::vector<int> argmax_bins = bins(argmax.keypoints.raw_text);
+  EXPECT_GT(*std::max_element(argmax_bins.begin(), argmax_bins.end()) -
+                *std::min_element(argmax_bins.begin(), argmax_bins.end()),
+            400)
+      << argmax.keypoints.raw_text;
+}
+
 TEST(Session, FreeInstructionAndBoxModes) {
   Request r = small_request();
   r.instruction = "Shake my right hand.";
@@ -340,6 +383,7 @@ TEST(TaihriRun, BadInputsExitNonZeroWithOneLine) {
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --bogus",
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --max-tokens 1000000",
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --task dance",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --bin-decoding mean",
   };
   for (const auto& args : bad) {
     EXPECT_NE(cli(args, dir / "err.txt"), 0) << args;
