@@ -103,6 +103,12 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
     r.options.repetition_penalty = request->repetition_penalty;
     r.options.crop = request->crop;
     r.options.any_order = request->any_order != 0;
+    switch (request->bin_decoding) {
+      case TAIHRI_BINS_MODEL_DEFAULT: r.options.bin_decoding = taihri::BinDecoding::kModelDefault; break;
+      case TAIHRI_BINS_ARGMAX: r.options.bin_decoding = taihri::BinDecoding::kArgmax; break;
+      case TAIHRI_BINS_MEDIAN: r.options.bin_decoding = taihri::BinDecoding::kMedian; break;
+      default: throw taihri::Error("unknown bin decoding " + std::to_string(int(request->bin_decoding)));
+    }
     auto result = std::make_unique<taihri_result>();
     result->result = session->session->run(r);
     taihri::ResultJsonOptions json;

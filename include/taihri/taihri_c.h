@@ -32,6 +32,8 @@ typedef struct taihri_result taihri_result;
 
 typedef enum { TAIHRI_IMAGE_RGB8 = 0, TAIHRI_IMAGE_RGBA8 = 1, TAIHRI_IMAGE_BGR8 = 2, TAIHRI_IMAGE_GRAY8 = 3 } taihri_image_layout;
 typedef enum { TAIHRI_BOX_OPTIONAL = 0, TAIHRI_BOX_ON = 1, TAIHRI_BOX_OFF = 2 } taihri_box_mode;
+/* How a coordinate bin is chosen (taihri::BinDecoding; docs/grammar.md, "Bin decoding"). */
+typedef enum { TAIHRI_BINS_MODEL_DEFAULT = 0, TAIHRI_BINS_ARGMAX = 1, TAIHRI_BINS_MEDIAN = 2 } taihri_bin_decoding;
 
 typedef struct {
   const uint8_t* data;
@@ -52,6 +54,7 @@ typedef struct {
   double repetition_penalty; /* < 0: the model's default */
   int crop;                  /* 0: no crop */
   int any_order;             /* requested joints in any order */
+  taihri_bin_decoding bin_decoding;
 } taihri_request;
 
 /* Fills *request with the defaults (box optional, model defaults, no crop). */

@@ -71,6 +71,17 @@ int main(int argc, char** argv) {
   CHECK(taihri_run(session, &image, &bad_k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
   CHECK(result == NULL);
   CHECK(strstr(taihri_last_error(), "f") != NULL);
+  request.bin_decoding = TAIHRI_BINS_MEDIAN;
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_OK);
+  if (result) {
+    CHECK(taihri_result_joint_count(result) == 3);
+    taihri_result_free(result);
+    result = NULL;
+  }
+  request.bin_decoding = (taihri_bin_decoding)7;
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(strstr(taihri_last_error(), "bin decoding") != NULL);
+  request.bin_decoding = TAIHRI_BINS_MODEL_DEFAULT;
   request.keypoints = "right_tail";
   CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
   request.keypoints = NULL;
