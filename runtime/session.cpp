@@ -359,7 +359,7 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
       pending.clear();
     }
     scores.resize(allowed.ids.size());
-    bool all_bins = allowed.ids.size() > 1;
+    bool all_bins = bins == BinDecoding::kMedian && allowed.ids.size() > 1;
     for (size_t i = 0; i < allowed.ids.size(); ++i) {
       const int32_t id = allowed.ids[i];
       float s = logits[sparse ? i : size_t(id)];
@@ -367,8 +367,8 @@ std::vector<int64_t> Session::Impl::decode_constrained(std::span<const int64_t> 
       scores[i] = s;
       all_bins = all_bins && bin_value[size_t(id)] >= 0;
     }
-    append(bins == BinDecoding::kMedian && all_bins ? grammar::median_bin(scores, allowed.ids, bin_value)
-                                                    : grammar::argmax_sparse(scores, allowed.ids));
+    append(all_bins ? grammar::median_bin(scores, allowed.ids, bin_value)
+                    : grammar::argmax_sparse(scores, allowed.ids));
   }
   if (!prefilled) throw Error("the grammar finished before the first choice");
   timings.decode_ms = ms_since(t_decode);

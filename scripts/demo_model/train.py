@@ -66,8 +66,8 @@ def demo_hf_config():
 def task_config():
     (x0, x1), (y0, y1), (z0, z1) = VOLUME
     return {"unified_focal": UNIFIED_FOCAL, "min_pixels": TASK_MIN_PIXELS, "max_pixels": TASK_MAX_PIXELS,
-            "system_prompt": "", "bin_decoding": "median", "volume_x_min": x0, "volume_x_max": x1, "volume_y_min": y0,
-            "volume_y_max": y1, "volume_z_min": z0, "volume_z_max": z1}
+            "system_prompt": "", "bin_decoding": "median", "volume_x_min": x0, "volume_x_max": x1,
+            "volume_y_min": y0, "volume_y_max": y1, "volume_z_min": z0, "volume_z_max": z1}
 
 
 PREPROCESSOR = {
@@ -113,6 +113,11 @@ def pointer_targets(ids, image_start, cells):
         elif BIN0 <= token < BIN0 + NUM_BINS and joint in cell_of:
             rows.append((t - 1, image_start + cell_of[joint], 1))
     return np.array(rows, dtype=np.int64).reshape(-1, 3)
+
+
+def token_offsets(grids):
+    """Where each image's merged tokens start in a batch's concatenated image tokens (2x2 merge)."""
+    return np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
 
 
 def joint_cells(sample, grid):
@@ -162,7 +167,7 @@ class JointCellHead(torch.nn.Module):
         if len(cells) == 0:
             return bce
         # Each joint also competes across its image's tokens, which is what the decoder's choice is.
-        offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+        offsets = token_offsets(grids)
         image = np.searchsorted(offsets, cells[:, 0], side="right") - 1
         across = []
         for b in range(len(offsets) - 1):
@@ -198,7 +203,7 @@ def cell_accuracy(model, cell_head, images):
     pixels, grids, cells = collate_vision(images)
     embeds, _ = model.model.visual(pixels, grids)
     pred = cell_head.proj(embeds).view(-1, cell_head.joints, 6)[..., 0]
-    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+    offsets = token_offsets(grids)
     hits = 0
     for b, e in enumerate(images):
         block = pred[offsets[b]:offsets[b + 1]]
@@ -267,7 +272,7 @@ def vision_example(seed, index):
 def collate_vision(examples):
     pixels = torch.from_numpy(np.concatenate([e["pixels"] for e in examples]))
     grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
-    offsets = np.cumsum([0] + [int(np.prod(g)) // 4 for g in grids.tolist()])
+    offsets = token_offsets(grids)
     cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
     return pixels, grids, cells
 
@@ -471,7 +476,7 @@ def main():
 
     use_linear_patch_embed(model)
     log = open(os.path.join(args.out, "train_log.jsonl"), "a")
-    def save(images):
+    def save(images):  # reads step, trained_s, index and extra_index as they are at the call
         save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index, images)
 
     if args.vision_minutes > 0:
@@ -518,8 +523,8 @@ def main():
             record = {"step": step, "minutes": round(trained_s / 60, 2), "loss": float(np.mean(losses)),
                       "cell_loss": round(float(np.mean(cell_losses)), 4),
                       "pointer_mass": np.round(np.mean(pointer_masses, axis=0), 3).tolist(),
-                      "bin_error": round(1000 * float(np.mean(value_losses)), 1), "lr": lr, "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2),
-                      "examples": index}
+                      "bin_error": round(1000 * float(np.mean(value_losses)), 1), "lr": lr,
+                      "step_s": round(time.time() - t0, 2), "data_s": round(data_s, 2), "examples": index}
             losses, cell_losses, pointer_masses, value_losses = [], [], [], []
             if step % 200 == 0:
                 record["val_3d_mm_teacher_forced"], record["val_2d_px_teacher_forced"] = \
@@ -528,11 +533,10 @@ def main():
             log.write(json.dumps(record) + "\n")
             log.flush()
         if time.time() - last_ckpt > args.checkpoint_minutes * 60:
-            save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index,
-                            vision_images)
+            save(vision_images)
             last_ckpt = time.time()
 
-    save_checkpoint(ckpt_path, model, cell_head, optimizer, step, trained_s, index, extra_index, vision_images)
+    save(vision_images)
     final = {"step": step, "minutes": round(trained_s / 60, 1), "examples": index}
     final["val_3d_mm_teacher_forced"], final["val_2d_px_teacher_forced"] = teacher_forced_errors(model, val, pad_id,
                                                                                                bin0)
