@@ -1,5 +1,5 @@
 // taihri bench --model FILE [--image-size WxH | --camera WxH --fx F] [--prompt-tokens N]
-//              [--gen-tokens N] [--threads T] [--answers] [--json out.json]
+//              [--gen-tokens N] [--threads T] [--answers] [--kv-cache f32|f16] [--json out.json]
 // One request on random inputs, timed stage by stage (vision and prefill run twice: the first
 // run of a session also faults in the mapped weights and grows the buffers, and is reported
 // apart): load (map, resolve tensors, start the pool), the vision encoder on an image of the given size (or on the model input TAIHRI's focal
@@ -75,9 +75,12 @@ taihri::ImageSize camera_model_input(const std::string& camera, double fx, const
 
 // Whole requests on a random image whose focal unification keeps its size (fx = the unified
 // focal): per joint count and decoder mode, the passes after the prefill and the times.
-nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::ImageSize size,
-                                     double focal) {
-  const std::unique_ptr<taihri::Session> session = taihri::Session::open(model, {threads, false});
+nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::KvCacheType kv_cache,
+                                     taihri::ImageSize size, double focal) {
+  taihri::SessionOptions options;
+  options.threads = threads;
+  options.kv_cache = kv_cache == taihri::KvCacheType::kF16 ? taihri::KvCache::kF16 : taihri::KvCache::kF32;
+  const std::unique_ptr<taihri::Session> session = taihri::Session::open(model, options);
   std::mt19937 rng(2);
   std::uniform_int_distribution<int> byte(0, 255);
   std::vector<uint8_t> rgb(size_t(size.width) * size_t(size.height) * 3);
@@ -141,13 +144,13 @@ int64_t argmax(const std::vector<float>& row) {
 
 int run_bench(const std::vector<std::string>& args) {
   taihri::app::Flags flags(
-      args, {"model", "image-size", "camera", "fx", "prompt-tokens", "gen-tokens", "threads", "json"},
+      args, {"model", "image-size", "camera", "fx", "prompt-tokens", "gen-tokens", "threads", "json", "kv-cache"},
       {"help", "answers"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
                  "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F]\n"
                  "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers]\n"
-                 "                    [--json out.json]\n");
+                 "                    [--kv-cache f32|f16] [--json out.json]\n");
     return flags.has("help") ? 0 : 2;
   }
   if (flags.get("camera").has_value() != flags.get("fx").has_value()) {
@@ -167,7 +170,9 @@ int run_bench(const std::vector<std::string>& args) {
   const taihri::ModelFile file = taihri::ModelFile::open(flags.require("model"));
   const taihri::Weights weights(file);
   taihri::VisionEncoder vision(weights);
-  taihri::TextSession text(weights);
+  const std::optional<std::string> kv_flag = flags.get("kv-cache");
+  taihri::TextSession text(weights, kv_flag ? taihri::parse_kv_cache_type(*kv_flag)
+                                            : taihri::default_kv_cache_type(weights));
   taihri::kernels::ThreadPool pool{static_cast<int>(threads)};
   vision.set_thread_pool(&pool);
   text.set_thread_pool(&pool);
@@ -241,6 +246,8 @@ int run_bench(const std::vector<std::string>& args) {
   report["prefill_tok_s"] = double(ids.size()) / (prefill_ms / 1e3);
   report["prefill_first_tok_s"] = double(ids.size()) / (prefill_first_ms / 1e3);
   report["decode_tok_s"] = double(gen_tokens) / (decode_ms / 1e3);
+  report["kv_cache"] = taihri::kv_cache_type_name(text.kv_cache_type());
+  report["kv_cache_mb"] = double(text.kv_cache_bytes()) / 1e6;
   report["ttft_ms"] = vision_ms + prefill_ms;
   report["total_ms"] = vision_ms + prefill_ms + decode_ms;
   report["peak_rss_mb"] = rss_mb;
@@ -249,7 +256,7 @@ int run_bench(const std::vector<std::string>& args) {
   report["decode_roofline_tok_s"] = read_bw_gbs * 1e9 / double(decode_bytes);
   report["file_mb"] = double(file.file_size()) / 1e6;
   if (flags.has("answers")) {
-    report["answers"] = bench_answers(file.path(), int(threads),
+    report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),
                                       input_size.value_or(taihri::ImageSize{448, 448}),
                                       config.task.unified_focal);
   }

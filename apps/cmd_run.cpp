@@ -30,7 +30,7 @@ constexpr const char* kUsage =
     "                  [--task hand_shake|shoulder_massage|hug|lift_from_wheelchair] [--threads N] [--crop N]\n"
     "                  [--box on|off|optional] [--max-tokens N] [--repetition-penalty P] [--any-order]\n"
     "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
-    "                  [--no-jump-forward] [--verbose]\n"
+    "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
     "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n";
 
 taihri::RgbImage load_image(const std::string& path) {
@@ -75,7 +75,7 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   taihri::app::Flags flags(args,
                            {"model", "image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints",
                             "json", "overlay", "overlay-dir", "extrinsics", "task", "threads", "crop", "box",
-                            "max-tokens", "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding"},
+                            "max-tokens", "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "kv-cache"},
                            {"any-order", "unconstrained", "no-jump-forward", "verbose", "help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr, "%s", kUsage);
@@ -140,6 +140,11 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   taihri::SessionOptions session_options;
   session_options.threads = int(threads);
   session_options.verbose = flags.has("verbose");
+  if (auto kv = flags.get("kv-cache")) {
+    if (*kv == "f32") session_options.kv_cache = taihri::KvCache::kF32;
+    else if (*kv == "f16") session_options.kv_cache = taihri::KvCache::kF16;
+    else throw Error("--kv-cache must be f32 or f16");
+  }
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options);
 
   std::FILE* out = stdout;

@@ -32,11 +32,11 @@ const taihri::app::CommandRegistrar registrar(
     run_verify_fixture);
 
 int run_verify_fixture(const std::vector<std::string>& args) {
-  taihri::app::Flags flags(args, {"tokenizer", "weights"}, {"help"});
+  taihri::app::Flags flags(args, {"tokenizer", "weights", "kv-cache"}, {"help"});
   if (flags.has("help") || flags.positionals().size() != 1) {
     std::fprintf(stderr,
                  "usage: taihri verify-fixture <fixture-dir> [--tokenizer tokenizer.json]\n"
-                 "                             [--weights q8|q4]\n"
+                 "                             [--weights q8|q4] [--kv-cache f32|f16]\n"
                  "  exits 0 only when every stage is within the fixture's tolerance; with --weights\n"
                  "  when the last logits' cosine is >= 0.999 (q8) / 0.99 (q4) and, for q8, the\n"
                  "  prompt's top-1 token matches at >= 98%% of the positions\n");
@@ -55,6 +55,7 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   const taihri::ModelFile model = taihri::convert_hf_in_memory(dir, convert);
   taihri::VerifyOptions options;
   options.load_image = load_image;
+  if (const auto kv = flags.get("kv-cache")) options.kv_cache = taihri::parse_kv_cache_type(*kv);
   if (convert.weights == taihri::DType::Q8_0 || convert.weights == taihri::DType::Q4_0) {
     const bool q8 = convert.weights == taihri::DType::Q8_0;
     const taihri::QuantizedAccuracy acc = taihri::quantized_accuracy(dir, model, options);
@@ -62,10 +63,10 @@ int run_verify_fixture(const std::vector<std::string>& args) {
     const double min_top1 = q8 ? 0.98 : 0.0;
     const bool cosine_ok = acc.logits_cosine >= min_cosine;
     const bool top1_ok = acc.top1_agreement >= min_top1;
-    std::printf("weights %s: logits_last cosine %.6f (>= %.3f: %s), prompt top-1 agreement "
+    std::printf("weights %s, kv cache %s: logits_last cosine %.6f (>= %.3f: %s), prompt top-1 agreement "
                 "%.1f%% of %lld positions (>= %.0f%%: %s); largest golden top-1/top-2 gap "
                 "among the disagreements %.4f\n",
-                q8 ? "q8_0" : "q4_0", acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
+                q8 ? "q8_0" : "q4_0", taihri::kv_cache_type_name(acc.kv_cache), acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
                 100 * acc.top1_agreement, (long long)acc.positions, 100 * min_top1,
                 top1_ok ? "PASS" : "FAIL", acc.largest_missed_margin);
     return cosine_ok && top1_ok ? 0 : 1;

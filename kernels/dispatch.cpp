@@ -41,6 +41,8 @@ KernelTable make_table(Isa isa) {
   t.ops.add_inplace = add_inplace_generic;
   t.ops.rope_rotate_half = rope_rotate_half_generic;
   t.ops.attention_f32 = attention_f32_generic;
+  t.ops.attention_f16kv = attention_f16kv_generic;
+  t.ops.f32_to_f16_row = f32_to_f16_row_generic;
 #if defined(__x86_64__)
   if (isa >= Isa::Avx2 && isa <= Isa::Avx512Bf16) {
     set(WeightFormat::F32, avx2::f32_tile, "avx2 fma 4x16");

@@ -51,5 +51,12 @@ void rope_rotate_half(float* x, const float* cos, const float* sin, int64_t head
 void attention_f32(const float* q, int64_t q_stride, const float* k, const float* v,
                    int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
                    int64_t head_dim, float scale, bool causal, int64_t q_pos0);
+// attention_f32 over a KV cache of IEEE binary16 values (k, v as written by f32_to_f16_row);
+// products and sums stay f32.
+void attention_f16kv(const float* q, int64_t q_stride, const uint16_t* k, const uint16_t* v,
+                     int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
+                     int64_t head_dim, float scale, bool causal, int64_t q_pos0);
+// dst[i] = f32_to_f16(src[i]): round to nearest even, overflow to infinity.
+void f32_to_f16_row(const float* src, uint16_t* dst, int64_t n);
 
 }  // namespace taihri::kernels

@@ -37,5 +37,12 @@ void attention_f32(const float* q, int64_t q_stride, const float* k, const float
   active_ops().attention_f32(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim,
                              scale, causal, q_pos0);
 }
+void attention_f16kv(const float* q, int64_t q_stride, const uint16_t* k, const uint16_t* v,
+                     int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
+                     int64_t head_dim, float scale, bool causal, int64_t q_pos0) {
+  active_ops().attention_f16kv(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim,
+                               scale, causal, q_pos0);
+}
+void f32_to_f16_row(const float* src, uint16_t* dst, int64_t n) { active_ops().f32_to_f16_row(src, dst, n); }
 
 }  // namespace taihri::kernels

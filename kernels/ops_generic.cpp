@@ -179,10 +179,16 @@ void rope_rotate_half_generic(float* x, const float* cos, const float* sin, int6
   }
 }
 
-void attention_f32_generic(const float* q, int64_t q_stride, const float* k, const float* v,
-                           int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
-                           int64_t n_k, int64_t head_dim, float scale, bool causal,
-                           int64_t q_pos0) {
+namespace {
+
+float widen(float v) { return v; }
+float widen(uint16_t v) { return f16_to_f32(v); }
+
+// The online softmax over K/V rows of f32 or of f16 values.
+template <class T>
+void attention_generic(const float* q, int64_t q_stride, const T* k, const T* v, int64_t kv_stride,
+                       float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
+                       float scale, bool causal, int64_t q_pos0) {
   constexpr int64_t kKeyTile = 64;
   std::vector<float> scores(kKeyTile);  // [tile]
   std::vector<float> acc(head_dim);     // [head_dim] un-normalised output
@@ -196,9 +202,9 @@ void attention_f32_generic(const float* q, int64_t q_stride, const float* k, con
       const int64_t tile = std::min(kKeyTile, visible - j0);
       float tile_max = -std::numeric_limits<float>::infinity();
       for (int64_t t = 0; t < tile; ++t) {
-        const float* kj = k + (j0 + t) * kv_stride;
+        const T* kj = k + (j0 + t) * kv_stride;
         float dot = 0.0f;
-        for (int64_t d = 0; d < head_dim; ++d) dot += qi[d] * kj[d];
+        for (int64_t d = 0; d < head_dim; ++d) dot += qi[d] * widen(kj[d]);
         scores[t] = dot * scale;
         tile_max = std::max(tile_max, scores[t]);
       }
@@ -210,14 +216,34 @@ void attention_f32_generic(const float* q, int64_t q_stride, const float* k, con
       for (int64_t t = 0; t < tile; ++t) {
         const float p = std::exp(scores[t] - new_max);
         running_sum += p;
-        const float* vj = v + (j0 + t) * kv_stride;
-        for (int64_t d = 0; d < head_dim; ++d) acc[d] += p * vj[d];
+        const T* vj = v + (j0 + t) * kv_stride;
+        for (int64_t d = 0; d < head_dim; ++d) acc[d] += p * widen(vj[d]);
       }
       running_max = new_max;
     }
     float* oi = out + i * out_stride;
     for (int64_t d = 0; d < head_dim; ++d) oi[d] = visible > 0 ? acc[d] / running_sum : 0.0f;
   }
+}
+
+}  // namespace
+
+void attention_f32_generic(const float* q, int64_t q_stride, const float* k, const float* v,
+                           int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
+                           int64_t n_k, int64_t head_dim, float scale, bool causal,
+                           int64_t q_pos0) {
+  attention_generic(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale, causal, q_pos0);
+}
+
+void attention_f16kv_generic(const float* q, int64_t q_stride, const uint16_t* k, const uint16_t* v,
+                             int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
+                             int64_t n_k, int64_t head_dim, float scale, bool causal,
+                             int64_t q_pos0) {
+  attention_generic(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale, causal, q_pos0);
+}
+
+void f32_to_f16_row_generic(const float* src, uint16_t* dst, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) dst[i] = f32_to_f16(src[i]);
 }
 
 }  // namespace taihri::kernels

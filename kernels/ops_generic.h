@@ -24,5 +24,9 @@ void rope_rotate_half_generic(float* x, const float* cos, const float* sin, int6
 void attention_f32_generic(const float* q, int64_t q_stride, const float* k, const float* v,
                            int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
                            int64_t n_k, int64_t head_dim, float scale, bool causal, int64_t q_pos0);
+void attention_f16kv_generic(const float* q, int64_t q_stride, const uint16_t* k, const uint16_t* v,
+                             int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q,
+                             int64_t n_k, int64_t head_dim, float scale, bool causal, int64_t q_pos0);
+void f32_to_f16_row_generic(const float* src, uint16_t* dst, int64_t n);
 
 }  // namespace taihri::kernels

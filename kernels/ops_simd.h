@@ -1,6 +1,8 @@
 // The f32 ops of kernels/ops.h written once over an xsimd architecture; ops__<isa>.cpp
-// instantiate them with their own batch type. Included only by those files; everything is in
-// an anonymous namespace so no instantiation is shared between files with different ISA flags.
+// instantiate them with their own batch type and the ISA's f16 <-> f32 conversion of one batch
+// (Half: `register_type load(const uint16_t*)`, `void store(register_type, uint16_t*)`, exact
+// IEEE conversions with rounding to nearest even). Included only by those files; everything is
+// in an anonymous namespace so no instantiation is shared between files with different ISA flags.
 #pragma once
 
 #include <xsimd/xsimd.hpp>
@@ -17,10 +19,22 @@
 namespace taihri::kernels {
 namespace {
 
-template <class Arch>
+template <class Arch, class Half>
 struct SimdOps {
   using B = xsimd::batch<float, Arch>;
   static constexpr int64_t W = int64_t(B::size);
+
+  // One batch of K/V values, stored as f32 or f16.
+  static B load(const float* p) { return B::load_unaligned(p); }
+  static B load(const uint16_t* p) { return B(Half::load(p)); }
+  static float widen(float v) { return v; }
+  static float widen(uint16_t v) { return f16_to_f32(v); }
+
+  static void f32_to_f16_row(const float* src, uint16_t* dst, int64_t n) {
+    int64_t i = 0;
+    for (; i + W <= n; i += W) Half::store(B::load_unaligned(src + i), dst + i);
+    for (; i < n; ++i) dst[i] = f32_to_f16(src[i]);
+  }
 
   // f over x[0..n) in place; the tail goes through a zero-padded batch.
   template <class F>
@@ -35,16 +49,17 @@ struct SimdOps {
     }
   }
 
-  static float dot(const float* a, const float* b, int64_t n) {
+  template <class T>
+  static float dot(const float* a, const T* b, int64_t n) {
     B acc0(0.0f), acc1(0.0f);
     int64_t i = 0;
     for (; i + 2 * W <= n; i += 2 * W) {
-      acc0 = xsimd::fma(B::load_unaligned(a + i), B::load_unaligned(b + i), acc0);
-      acc1 = xsimd::fma(B::load_unaligned(a + i + W), B::load_unaligned(b + i + W), acc1);
+      acc0 = xsimd::fma(B::load_unaligned(a + i), load(b + i), acc0);
+      acc1 = xsimd::fma(B::load_unaligned(a + i + W), load(b + i + W), acc1);
     }
-    for (; i + W <= n; i += W) acc0 = xsimd::fma(B::load_unaligned(a + i), B::load_unaligned(b + i), acc0);
+    for (; i + W <= n; i += W) acc0 = xsimd::fma(B::load_unaligned(a + i), load(b + i), acc0);
     float s = xsimd::reduce_add(acc0 + acc1);
-    for (; i < n; ++i) s += a[i] * b[i];
+    for (; i < n; ++i) s += a[i] * widen(b[i]);
     return s;
   }
 
@@ -162,8 +177,9 @@ struct SimdOps {
   }
 
   // The online-softmax attention of ops_generic.cpp with the dot products, the exponentials and
-  // the value accumulation vectorised.
-  static void attention(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
+  // the value accumulation vectorised; K/V rows of T = float or f16 (uint16_t).
+  template <class T>
+  static void attention(const float* q, int64_t q_stride, const T* k, const T* v, int64_t kv_stride,
                         float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
                         float scale, bool causal, int64_t q_pos0) {
     if (n_q >= kBlockedMinQueries && head_dim % W == 0 && head_dim <= kMaxBlockedHeadDim) {
@@ -194,13 +210,13 @@ struct SimdOps {
         map(scores, tile, [&](B s) { return xsimd::exp(s - B(new_max)); });
         for (int64_t t = 0; t < tile; ++t) {
           running_sum += scores[t];
-          const float* vj = v + (j0 + t) * kv_stride;
+          const T* vj = v + (j0 + t) * kv_stride;
           const B p(scores[t]);
           int64_t d = 0;
           for (; d + W <= head_dim; d += W) {
-            xsimd::fma(p, B::load_unaligned(vj + d), B::load_unaligned(acc + d)).store_unaligned(acc + d);
+            xsimd::fma(p, load(vj + d), B::load_unaligned(acc + d)).store_unaligned(acc + d);
           }
-          for (; d < head_dim; ++d) acc[d] += scores[t] * vj[d];
+          for (; d < head_dim; ++d) acc[d] += scores[t] * widen(vj[d]);
         }
         running_max = new_max;
       }
@@ -223,7 +239,8 @@ struct SimdOps {
   // KV cache (jump-forward runs) go through the row-by-row path instead.
   static constexpr int64_t kBlockedMinQueries = 16;
 
-  static void attention_blocked(const float* q, int64_t q_stride, const float* k, const float* v,
+  template <class T>
+  static void attention_blocked(const float* q, int64_t q_stride, const T* k, const T* v,
                                 int64_t kv_stride, float* out, int64_t out_stride, int64_t n_q, int64_t n_k,
                                 int64_t head_dim, float scale, bool causal, int64_t q_pos0) {
     constexpr int64_t QB = kBlockQueries, NV = kBlockVectors, KB = kBlockKeys;
@@ -232,12 +249,14 @@ struct SimdOps {
     thread_local std::vector<float> kt_buf;  // [tiles][head_dim][KB], zero past n_k
     if (kt_buf.size() < size_t(tiles * hd * KB)) kt_buf.resize(size_t(tiles * hd * KB));
     float* kt = kt_buf.data();
+    alignas(64) float key[kMaxBlockedHeadDim];  // one key row in f32
     for (int64_t t = 0; t < tiles; ++t) {
       float* tile = kt + t * hd * KB;
       for (int64_t c = 0; c < KB; ++c) {
         const int64_t j = t * KB + c;
         if (j < n_k) {
-          for (int64_t d = 0; d < hd; ++d) tile[d * KB + c] = k[j * kv_stride + d];
+          for (int64_t d = 0; d < hd; d += W) load(k + j * kv_stride + d).store_aligned(key + d);
+          for (int64_t d = 0; d < hd; ++d) tile[d * KB + c] = key[d];
         } else {
           for (int64_t d = 0; d < hd; ++d) tile[d * KB + c] = 0.0f;
         }
@@ -321,8 +340,8 @@ struct SimdOps {
   }
 
   // o[r, dc .. dc + C*W) = o * correction[r] + sum over the tile's keys of p[r][j] v[j0 + j].
-  template <int64_t C>
-  static void accumulate_values(const float* v, int64_t kv_stride, int64_t j0, int64_t keys, int64_t dc,
+  template <int64_t C, class T>
+  static void accumulate_values(const T* v, int64_t kv_stride, int64_t j0, int64_t keys, int64_t dc,
                                 const float (*p)[kBlockKeys], const float* correction, float* o, int64_t hd) {
     B acc[kBlockQueries][C];
     for (int64_t r = 0; r < kBlockQueries; ++r) {
@@ -330,9 +349,9 @@ struct SimdOps {
       for (int64_t c = 0; c < C; ++c) acc[r][c] = B::load_aligned(o + r * hd + dc + c * W) * corr;
     }
     for (int64_t j = 0; j < keys; ++j) {
-      const float* vj = v + (j0 + j) * kv_stride + dc;
+      const T* vj = v + (j0 + j) * kv_stride + dc;
       B vv[C];
-      for (int64_t c = 0; c < C; ++c) vv[c] = B::load_unaligned(vj + c * W);
+      for (int64_t c = 0; c < C; ++c) vv[c] = load(vj + c * W);
       for (int64_t r = 0; r < kBlockQueries; ++r) {
         const B pb(p[r][j]);
         for (int64_t c = 0; c < C; ++c) acc[r][c] = xsimd::fma(pb, vv[c], acc[r][c]);
@@ -385,7 +404,9 @@ struct SimdOps {
     t.silu_mul = silu_mul;
     t.add_inplace = add_inplace;
     t.rope_rotate_half = rope_rotate_half;
-    t.attention_f32 = attention;
+    t.attention_f32 = attention<float>;
+    t.attention_f16kv = attention<uint16_t>;
+    t.f32_to_f16_row = f32_to_f16_row;
     return t;
   }
 };

@@ -23,6 +23,9 @@ struct OpsTable {
   void (*rope_rotate_half)(float*, const float*, const float*, int64_t) = nullptr;
   void (*attention_f32)(const float*, int64_t, const float*, const float*, int64_t, float*, int64_t,
                         int64_t, int64_t, int64_t, float, bool, int64_t) = nullptr;
+  void (*attention_f16kv)(const float*, int64_t, const uint16_t*, const uint16_t*, int64_t, float*, int64_t,
+                          int64_t, int64_t, int64_t, float, bool, int64_t) = nullptr;
+  void (*f32_to_f16_row)(const float*, uint16_t*, int64_t) = nullptr;
 };
 
 // The ops of the active ISA (kernels/dispatch.h).

@@ -106,7 +106,10 @@ std::unique_ptr<Session> Session::open(const std::string& model_path, const Sess
   }
   impl->weights = std::make_unique<Weights>(impl->file);
   impl->vision = std::make_unique<VisionEncoder>(*impl->weights);
-  impl->text = std::make_unique<TextSession>(*impl->weights);
+  const KvCacheType kv_cache = options.kv_cache == KvCache::kF16   ? KvCacheType::kF16
+                               : options.kv_cache == KvCache::kF32 ? KvCacheType::kF32
+                                                                   : default_kv_cache_type(*impl->weights);
+  impl->text = std::make_unique<TextSession>(*impl->weights, kv_cache);
   impl->grammar = grammar::Grammar::compile(
       grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
   impl->bin_value = grammar::bin_values(*impl->grammar);
@@ -128,6 +131,7 @@ std::string Session::describe() const {
     << ", vision " << c.vision.depth << "x" << c.vision.hidden_size << ", vocab " << c.text.vocab_size << "\n"
     << kernels::describe_kernels() << "\n"
     << "threads: " << impl_->pool->size() << "\n"
+    << "kv cache: " << kv_cache_type_name(impl_->text->kv_cache_type()) << "\n"
     << "grammar: " << g.states << " states, " << g.token_edges << " token edges, " << g.table_bytes / 1024
     << " KiB\n"
     << "bin decoding: " << c.task.bin_decoding

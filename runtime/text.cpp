@@ -94,8 +94,22 @@ void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t h
   }
 }
 
-TextSession::TextSession(const Weights& weights)
-    : weights_(weights), config_(weights.config().text), tokens_(weights.config().tokens) {
+const char* kv_cache_type_name(KvCacheType type) { return type == KvCacheType::kF16 ? "f16" : "f32"; }
+
+KvCacheType parse_kv_cache_type(const std::string& name) {
+  if (name == "f32") return KvCacheType::kF32;
+  if (name == "f16") return KvCacheType::kF16;
+  throw Error("--kv-cache must be f32 or f16, not '" + name + "'");
+}
+
+KvCacheType default_kv_cache_type(const Weights& weights) {
+  return weights.find_packed("model.language_model.layers.0.self_attn.q_proj.weight") ? KvCacheType::kF16
+                                                                                     : KvCacheType::kF32;
+}
+
+TextSession::TextSession(const Weights& weights, KvCacheType kv_cache)
+    : weights_(weights), config_(weights.config().text), tokens_(weights.config().tokens),
+      kv_cache_(kv_cache) {
   const TextConfig& c = config_;
   if (c.num_attention_heads <= 0 || c.num_key_value_heads <= 0 ||
       c.num_attention_heads % c.num_key_value_heads || c.head_dim <= 0 || c.head_dim % 2) {
@@ -149,6 +163,13 @@ TextSession::TextSession(const Weights& weights)
   }
   k_cache_.resize(layers_.size());
   v_cache_.resize(layers_.size());
+  k_cache_f16_.resize(layers_.size());
+  v_cache_f16_.resize(layers_.size());
+}
+
+uint64_t TextSession::kv_cache_bytes() const {
+  const uint64_t value_bytes = kv_cache_ == KvCacheType::kF16 ? 2 : 4;
+  return 2 * uint64_t(layers_.size()) * uint64_t(cache_len_) * uint64_t(kv_dim_) * value_bytes;
 }
 
 uint64_t TextSession::decode_weight_bytes() const {
@@ -177,8 +198,13 @@ void TextSession::truncate(int64_t length) {
                 std::to_string(length));
   }
   for (size_t l = 0; l < layers_.size(); ++l) {
-    k_cache_[l].resize(size_t(length * kv_dim_));
-    v_cache_[l].resize(size_t(length * kv_dim_));
+    if (kv_cache_ == KvCacheType::kF16) {
+      k_cache_f16_[l].resize(size_t(length * kv_dim_));
+      v_cache_f16_[l].resize(size_t(length * kv_dim_));
+    } else {
+      k_cache_[l].resize(size_t(length * kv_dim_));
+      v_cache_[l].resize(size_t(length * kv_dim_));
+    }
   }
   cache_len_ = length;
 }
@@ -268,13 +294,21 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
   float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
-  std::vector<float>& k_cache = k_cache_[size_t(index)];  // [cache_len + n, kv_heads * head_dim]
-  std::vector<float>& v_cache = v_cache_[size_t(index)];
+  const bool f16 = kv_cache_ == KvCacheType::kF16;
   const int64_t past = cache_len_;
-  k_cache.resize(size_t((past + n) * kv_dim_));
-  v_cache.resize(size_t((past + n) * kv_dim_));
-  float* k = k_cache.data() + past * kv_dim_;  // [n, kv_heads * head_dim]
-  float* v = v_cache.data() + past * kv_dim_;
+  const size_t cached = size_t((past + n) * kv_dim_);  // [cache_len + n, kv_heads * head_dim]
+  // The new rows in f32: straight into an f32 cache, or through buffers_ into an f16 one.
+  float* k = nullptr;  // [n, kv_heads * head_dim]
+  float* v = nullptr;
+  if (f16) {
+    k = at_least(buffers_.k, n * kv_dim_);
+    v = at_least(buffers_.v, n * kv_dim_);
+  } else {
+    k_cache_[size_t(index)].resize(cached);
+    v_cache_[size_t(index)].resize(cached);
+    k = k_cache_[size_t(index)].data() + past * kv_dim_;
+    v = v_cache_[size_t(index)].data() + past * kv_dim_;
+  }
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
   Linear::run_together(normed, qkv, pool_);
   kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
@@ -288,15 +322,27 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
       kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
     }
   }
+  if (f16) {
+    k_cache_f16_[size_t(index)].resize(cached);
+    v_cache_f16_[size_t(index)].resize(cached);
+    kernels::f32_to_f16_row(k, k_cache_f16_[size_t(index)].data() + past * kv_dim_, n * kv_dim_);
+    kernels::f32_to_f16_row(v, v_cache_f16_[size_t(index)].data() + past * kv_dim_, n * kv_dim_);
+  }
   // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
   float* attn = at_least(buffers_.attn, n * q_dim_);  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
   auto head = [&](int64_t h) {
     const int64_t g = h / group;
-    kernels::attention_f32(q + h * hd, q_dim_, k_cache.data() + g * hd,
-                           v_cache.data() + g * hd, kv_dim_, attn + h * hd, q_dim_, n,
-                           past + n, hd, scale, true, past);
+    if (f16) {
+      kernels::attention_f16kv(q + h * hd, q_dim_, k_cache_f16_[size_t(index)].data() + g * hd,
+                               v_cache_f16_[size_t(index)].data() + g * hd, kv_dim_, attn + h * hd,
+                               q_dim_, n, past + n, hd, scale, true, past);
+    } else {
+      kernels::attention_f32(q + h * hd, q_dim_, k_cache_[size_t(index)].data() + g * hd,
+                             v_cache_[size_t(index)].data() + g * hd, kv_dim_, attn + h * hd,
+                             q_dim_, n, past + n, hd, scale, true, past);
+    }
   };
   if (pool_) {
     pool_->parallel_for(heads, head);

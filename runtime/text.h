@@ -1,4 +1,4 @@
-// The Qwen3-VL text decoder (Qwen3VLTextModel + lm_head) with an f32 KV cache; Linear layers run
+// The Qwen3-VL text decoder (Qwen3VLTextModel + lm_head) with an f32 or f16 KV cache; Linear layers run
 // on the f32 reference path or the packed kernels, whichever the file stores (runtime/linear.h):
 // prefill runs a prompt (with image features scattered at the <|image_pad|> positions and the
 // DeepStack features added after the first layers), decode_step runs one token.
@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "runtime/linear.h"
@@ -46,10 +47,20 @@ struct TextTrace {
   std::vector<float> final_hidden;                        // [L, hidden]
 };
 
+// How the KV cache stores keys and values: f32 (the reference) or IEEE f16 (half the memory
+// and the attention reads; docs/performance.md has the measured cost).
+enum class KvCacheType { kF32, kF16 };
+
+const char* kv_cache_type_name(KvCacheType type);
+// "f32" / "f16" (--kv-cache); throws taihri::Error otherwise.
+KvCacheType parse_kv_cache_type(const std::string& name);
+// f16 when the decoder's Linear layers are packed (q8/q4 files), f32 for f32/bf16 files.
+KvCacheType default_kv_cache_type(const Weights& weights);
+
 class TextSession {
  public:
   // Resolves and shape-checks every text tensor; `weights` must outlive the session.
-  explicit TextSession(const Weights& weights);
+  explicit TextSession(const Weights& weights, KvCacheType kv_cache = KvCacheType::kF32);
 
   // Runs `ids` at the end of the cache. `image` (may be null when no id is an image pad)
   // supplies one embedding row per image_token_id, in order, and its DeepStack features.
@@ -86,6 +97,9 @@ class TextSession {
   uint64_t decode_weight_bytes() const;
   // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
   void truncate(int64_t length);
+  KvCacheType kv_cache_type() const { return kv_cache_; }
+  // Bytes the KV cache holds for its cache_len() tokens.
+  uint64_t kv_cache_bytes() const;
 
  private:
   struct Layer {
@@ -115,6 +129,7 @@ class TextSession {
     std::vector<float> hidden, normed, branch;  // [n, hidden]
     std::vector<float> gate, up;                // [n, intermediate]
     std::vector<float> q, attn;                 // [n, heads * head_dim]
+    std::vector<float> k, v;                    // [n, kv_heads * head_dim], before an f16 cache
     std::vector<float> cos, sin;                // [n, head_dim]
     std::vector<float> logits;                  // [rows, vocab] or [only_ids]
     std::vector<int64_t> image_rows;
@@ -135,8 +150,11 @@ class TextSession {
   Linear lm_head_;                       // [vocab, hidden]; embed_tokens when tied
   const float* final_norm_ = nullptr;    // [hidden]
   std::vector<Layer> layers_;
-  // KV cache per layer: [cache_len, kv_heads * head_dim], k after q/k-norm and rotation.
+  // KV cache per layer: [cache_len, kv_heads * head_dim], k after q/k-norm and rotation; the
+  // f32 vectors or the f16 ones, as kv_cache_ says.
+  KvCacheType kv_cache_;
   std::vector<std::vector<float>> k_cache_, v_cache_;
+  std::vector<std::vector<uint16_t>> k_cache_f16_, v_cache_f16_;
   int64_t cache_len_ = 0;
   int64_t rope_delta_ = 0;
   Buffers buffers_;

@@ -17,9 +17,15 @@
 
 namespace taihri {
 
+// How the KV cache stores keys and values. kModelDefault: f16 for files whose Linear layers are
+// quantized (q8/q4), f32 for f32/bf16 files, so the reference path stays the reference
+// (docs/performance.md, "KV cache", has the measurements behind the choice).
+enum class KvCache { kModelDefault, kF32, kF16 };
+
 struct SessionOptions {
   int threads = 0;       // worker threads for kernels; 0: the physical cores
   bool verbose = false;  // log the kernel paths and model summary to stderr at open
+  KvCache kv_cache = KvCache::kModelDefault;
 };
 
 // Channel layout of a caller's image buffer.

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -261,6 +262,53 @@ TEST_P(TextDecoder, MatchesNaiveReferenceAndCacheMatchesPrefill) {
 }
 
 INSTANTIATE_TEST_SUITE_P(TiedAndUntied, TextDecoder, ::testing::Values(true, false));
+
+// An f16 KV cache: every pass reads the rounded keys and values, its own new rows included, so
+// decoding token by token still equals the prefill of the longer sequence at f32 precision; both
+// stay within f16's rounding of the f32 reference, at half the cache's bytes.
+TEST(TextDecoder, F16CacheDecodesLikeItsPrefillAndNearTheF32Reference) {
+  const ModelConfig config = test::tiny_config();
+  const ModelFile file = test::random_model(config, 31);
+  const Weights weights(file);
+  const PatchGrid grid{1, 4, 6};
+  std::vector<int64_t> ids = {3, 17, 42, 148};
+  ids.insert(ids.end(), 6, 150);
+  ids.insert(ids.end(), {149, 5, 77, 120, 9});
+  const VisionFeatures image = random_image_features(6, 32, 2);
+  const std::vector<int64_t> continuation = {12, 99, 12};
+  std::vector<int64_t> full = ids;
+  full.insert(full.end(), continuation.begin(), continuation.end());
+  const RopeIndex rope = get_rope_index(ids, {&grid, 1}, 2, 150);
+  const RopeIndex full_rope = get_rope_index(full, {&grid, 1}, 2, 150);
+  const int64_t L = int64_t(ids.size()), V = config.text.vocab_size;
+
+  TextSession f16(weights, KvCacheType::kF16), f16_full(weights, KvCacheType::kF16), f32(weights);
+  EXPECT_EQ(f16.kv_cache_type(), KvCacheType::kF16);
+  const std::vector<float> full_f16 = f16_full.prefill(full, &image, full_rope, int64_t(full.size()));
+  const std::vector<float> full_f32 = f32.prefill(full, &image, full_rope, int64_t(full.size()));
+  f16.prefill(ids, &image, rope);
+  double largest_rounding_effect = 0;
+  for (size_t s = 0; s < continuation.size(); ++s) {
+    const std::vector<float> step = f16.decode_step(continuation[s]);
+    const int64_t row = L + int64_t(s);
+    for (int64_t i = 0; i < V; ++i) {
+      ASSERT_NEAR(step[size_t(i)], full_f16[size_t(row * V + i)], 2e-5) << s;
+      ASSERT_NEAR(step[size_t(i)], full_f32[size_t(row * V + i)], 5e-3) << s;
+      largest_rounding_effect =
+          std::max(largest_rounding_effect, double(std::fabs(step[size_t(i)] - full_f32[size_t(row * V + i)])));
+    }
+  }
+  EXPECT_GT(largest_rounding_effect, 0.0) << "the f16 cache rounded nothing";
+  EXPECT_EQ(f16.kv_cache_bytes(), f16_full.kv_cache_bytes());
+  EXPECT_EQ(2 * f16_full.kv_cache_bytes(), f32.kv_cache_bytes());
+}
+
+TEST(TextDecoder, KvCacheTypeFollowsTheWeights) {
+  const ModelFile file = test::random_model(test::tiny_config(), 31);
+  EXPECT_EQ(default_kv_cache_type(Weights(file)), KvCacheType::kF32);
+  EXPECT_EQ(parse_kv_cache_type("f16"), KvCacheType::kF16);
+  EXPECT_THROW(parse_kv_cache_type("int8"), Error);
+}
 
 TEST(TextDecoder, RejectsImageFeatureCountMismatch) {
   const ModelConfig config = test::tiny_config();

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -113,6 +114,51 @@ TEST_F(EveryIsa, Attention) {
       attention_f32_generic(q.data(), stride, k.data(), v.data(), stride, b.data(), head_dim, n_q, n_k, head_dim, scale, causal,
                             n_k - n_q);
       expect_close(a, b, 1e-5f, 1e-5f, causal ? "attention causal" : "attention", isa);
+      // The same over an f16 cache: the SIMD path against its twin on the same f16 values, and
+      // within f16's rounding of the f32 attention.
+      std::vector<uint16_t> k16(k.size()), v16(v.size());
+      f32_to_f16_row_generic(k.data(), k16.data(), int64_t(k.size()));
+      f32_to_f16_row_generic(v.data(), v16.data(), int64_t(v.size()));
+      std::vector<float> c(a.size());
+      attention_f16kv(q.data(), stride, k16.data(), v16.data(), stride, c.data(), head_dim, n_q, n_k, head_dim, scale,
+                      causal, n_k - n_q);
+      attention_f16kv_generic(q.data(), stride, k16.data(), v16.data(), stride, a.data(), head_dim, n_q, n_k, head_dim,
+                              scale, causal, n_k - n_q);
+      expect_close(c, a, 1e-5f, 1e-5f, causal ? "attention_f16kv causal" : "attention_f16kv", isa);
+      expect_close(c, b, 2e-3f, 4e-3f, "attention_f16kv against f32", isa);
+    }
+  }
+}
+
+TEST_F(EveryIsa, F16RowConversionRoundsLikeTheScalarOne) {
+  // Normal values, ties at every exponent, subnormals, the overflow boundary and infinities.
+  std::vector<float> x = values(1000, 9, 30.0f);
+  for (int e = -26; e <= 16; ++e) {
+    const float p = std::ldexp(1.0f, e);
+    for (float m : {1.0f, 1.0f + 1.0f / 2048, 1.0f + 3.0f / 2048, 1.5f, 1.999f}) {
+      x.push_back(p * m);
+      x.push_back(-p * m);
+    }
+  }
+  for (float v : {65504.0f, 65519.0f, 65520.0f, 70000.0f, 5.96e-8f, 2.98e-8f, 2.99e-8f, 0.0f, -0.0f,
+                  std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()}) {
+    x.push_back(v);
+  }
+  x.push_back(std::numeric_limits<float>::quiet_NaN());
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (int64_t n : {int64_t(x.size()), int64_t(1), int64_t(17)}) {
+      const float* src = x.data() + x.size() - size_t(n);
+      std::vector<uint16_t> a(x.size()), b(x.size());
+      f32_to_f16_row(src, a.data(), n);
+      f32_to_f16_row_generic(src, b.data(), n);
+      for (int64_t i = 0; i < n; ++i) {
+        if (std::isnan(src[i])) {
+          EXPECT_TRUE(std::isnan(f16_to_f32(a[size_t(i)]))) << isa_name(isa);
+        } else {
+          ASSERT_EQ(a[size_t(i)], b[size_t(i)]) << isa_name(isa) << " value " << src[i];
+        }
+      }
     }
   }
 }

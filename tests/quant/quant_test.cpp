@@ -149,7 +149,10 @@ QuantizedAccuracy fixture_accuracy(DType weights) {
   EXPECT_NE(w.find_packed("model.language_model.layers.0.mlp.down_proj.weight"), nullptr);
   VerifyOptions options;
   options.load_image = load_image;
-  return quantized_accuracy(kFixture, model, options);
+  const QuantizedAccuracy acc = quantized_accuracy(kFixture, model, options);
+  // Quantized files decode over an f16 KV cache unless told otherwise.
+  EXPECT_EQ(acc.kv_cache, KvCacheType::kF16);
+  return acc;
 }
 
 // Floors are the figures measured on the tiny random fixture (docs/performance.md): q8 meets the

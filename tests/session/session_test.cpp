@@ -189,6 +189,19 @@ TEST(Session, SparseLogitsChangeOnlyTheWork) {
   }
 }
 
+// The tiny model is f32, so its default cache is f32; an f16 one answers in the same format
+// and says so at open.
+TEST(Session, KvCacheTypeIsChosenAtOpen) {
+  EXPECT_NE(stock_session().describe().find("kv cache: f32\n"), std::string::npos);
+  SessionOptions options;
+  options.kv_cache = KvCache::kF16;
+  const std::unique_ptr<Session> f16 = Session::open(TAIHRI_TINY_MODEL, options);
+  EXPECT_NE(f16->describe().find("kv cache: f16\n"), std::string::npos);
+  Request r = small_request();
+  r.joints = {"right_shoulder", "right_elbow", "right_wrist"};
+  expect_complete(f16->run(r), {"right_shoulder", "right_elbow", "right_wrist"});
+}
+
 // Median bin decoding changes bin choices only, and only where bins are whole tokens: the stock
 // vocabulary spells them with digits (argmax, the same text), the TAIHRI one has <0>..<999>.
 // A random model's bin distributions are nearly flat, so their medians sit near the middle of
@@ -384,6 +397,7 @@ TEST(TaihriRun, BadInputsExitNonZeroWithOneLine) {
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --max-tokens 1000000",
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --task dance",
       img + "--fx 500 --cx 1 --cy 1 --keypoints head --bin-decoding mean",
+      img + "--fx 500 --cx 1 --cy 1 --keypoints head --kv-cache int8",
   };
   for (const auto& args : bad) {
     EXPECT_NE(cli(args, dir / "err.txt"), 0) << args;
