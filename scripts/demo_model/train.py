@@ -214,17 +214,19 @@ def cell_accuracy(model, cell_head, images):
 
 
 def train_vision(model, cell_head, optimizer, args, log, save, first_image):
-    """Phase 1 (--vision-minutes): the vision tower and the joint-cell head alone, constant
-    learning rate, so that the decoder later reads features that already localise joints. Its
+    """Phase 1 (--vision-minutes): the vision tower and the joint-cell head alone, on their own
+    cosine schedule from --vision-lr, so that the decoder later reads features that already
+    localise joints. Its
     images are indexes 10,000,000 + first_image on of the "vision" split (--extra-images draws
     from 0 on), so resumed phases never repeat an image."""
     val = [vision_example(args.seed + 1, i) for i in range(96)]
-    for group in optimizer.param_groups:
-        group["lr"] = args.vision_lr
     start, step, index = time.time(), 0, first_image
     last_save = start
     losses = []
     while time.time() - start < args.vision_minutes * 60:
+        lr = learning_rate((time.time() - start) / (args.vision_minutes * 60), args.vision_lr)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
         if time.time() - last_save > args.checkpoint_minutes * 60:
             save(index)
             last_save = time.time()
@@ -238,7 +240,7 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         losses.append(loss.item())
         if step % 50 == 0:
             record = {"vision_step": step, "vision_minutes": round((time.time() - start) / 60, 2),
-                      "cell_loss": round(float(np.mean(losses)), 4), "images": index}
+                      "cell_loss": round(float(np.mean(losses)), 4), "images": index, "lr": lr}
             if step % 200 == 0:
                 record["cell_accuracy"] = round(cell_accuracy(model, cell_head, val), 3)
             losses = []
