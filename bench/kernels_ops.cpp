@@ -91,6 +91,18 @@ void register_ops_benchmarks() {
         kernels::attention_f32(q.data(), d, k.data(), v.data(), d, out.data(), d, 1, n_k, d, 0.088f, true, n_k - 1);
       });
     });
+    register_op("op_attention_f16kv/decode/n_k:4096/d:128", isa, [isa](benchmark::State& st) {
+      const int64_t n_k = 4096, d = 128;
+      const std::vector<float> q = wave(size_t(d), 0.3f), k = wave(size_t(n_k * d), 0.3f), v = wave(size_t(n_k * d), 1.0f);
+      std::vector<uint16_t> k16(k.size()), v16(v.size());
+      kernels::f32_to_f16_row(k.data(), k16.data(), int64_t(k.size()));
+      kernels::f32_to_f16_row(v.data(), v16.data(), int64_t(v.size()));
+      std::vector<float> out(static_cast<size_t>(d));
+      timed(st, isa, double(2 * n_k * d) * 2, 4.0 * double(n_k * d), [&] {
+        kernels::attention_f16kv(q.data(), d, k16.data(), v16.data(), d, out.data(), d, 1, n_k, d, 0.088f, true,
+                                 n_k - 1);
+      });
+    });
     register_op("op_attention/vit/n:1024/d:64", isa, [isa](benchmark::State& st) {
       const int64_t n = 1024, d = 64;
       const std::vector<float> q = wave(size_t(n * d), 0.3f), k = wave(size_t(n * d), 0.3f), v = wave(size_t(n * d), 1.0f);

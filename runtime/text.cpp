@@ -161,10 +161,14 @@ TextSession::TextSession(const Weights& weights, KvCacheType kv_cache)
     l.down_proj = Linear::resolve(weights_, p + ".mlp.down_proj.weight", "", d, inter);
     layers_.push_back(l);
   }
-  k_cache_.resize(layers_.size());
-  v_cache_.resize(layers_.size());
-  k_cache_f16_.resize(layers_.size());
-  v_cache_f16_.resize(layers_.size());
+  const size_t cache_heads = layers_.size() * size_t(c.num_key_value_heads);
+  if (kv_cache_ == KvCacheType::kF16) {
+    k_cache_f16_.resize(cache_heads);
+    v_cache_f16_.resize(cache_heads);
+  } else {
+    k_cache_.resize(cache_heads);
+    v_cache_.resize(cache_heads);
+  }
 }
 
 uint64_t TextSession::kv_cache_bytes() const {
@@ -197,14 +201,12 @@ void TextSession::truncate(int64_t length) {
     throw Error("cannot truncate a KV cache of " + std::to_string(cache_len_) + " tokens to " +
                 std::to_string(length));
   }
-  for (size_t l = 0; l < layers_.size(); ++l) {
-    if (kv_cache_ == KvCacheType::kF16) {
-      k_cache_f16_[l].resize(size_t(length * kv_dim_));
-      v_cache_f16_[l].resize(size_t(length * kv_dim_));
-    } else {
-      k_cache_[l].resize(size_t(length * kv_dim_));
-      v_cache_[l].resize(size_t(length * kv_dim_));
-    }
+  const size_t rows = size_t(length * config_.head_dim);
+  for (auto* cache : {&k_cache_, &v_cache_}) {
+    for (auto& head : *cache) head.resize(rows);
+  }
+  for (auto* cache : {&k_cache_f16_, &v_cache_f16_}) {
+    for (auto& head : *cache) head.resize(rows);
   }
   cache_len_ = length;
 }
@@ -216,6 +218,22 @@ template <class T>
 T* at_least(std::vector<T>& v, int64_t n) {
   if (v.size() < size_t(n)) v.resize(size_t(n));
   return v.data();
+}
+
+// Appends n rows of head_dim values (row i at src + i * src_stride) to one head's cache
+// [past, head_dim] -> [past + n, head_dim], converting to f16 where the cache holds it.
+void append_rows(std::vector<float>& cache, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
+  const size_t past = cache.size();
+  cache.resize(past + size_t(n * head_dim));
+  for (int64_t i = 0; i < n; ++i) std::copy_n(src + i * src_stride, head_dim, cache.data() + past + size_t(i * head_dim));
+}
+
+void append_rows(std::vector<uint16_t>& cache, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
+  const size_t past = cache.size();
+  cache.resize(past + size_t(n * head_dim));
+  for (int64_t i = 0; i < n; ++i) {
+    kernels::f32_to_f16_row(src + i * src_stride, cache.data() + past + size_t(i * head_dim), head_dim);
+  }
 }
 
 }  // namespace
@@ -296,19 +314,8 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
   const bool f16 = kv_cache_ == KvCacheType::kF16;
   const int64_t past = cache_len_;
-  const size_t cached = size_t((past + n) * kv_dim_);  // [cache_len + n, kv_heads * head_dim]
-  // The new rows in f32: straight into an f32 cache, or through buffers_ into an f16 one.
-  float* k = nullptr;  // [n, kv_heads * head_dim]
-  float* v = nullptr;
-  if (f16) {
-    k = at_least(buffers_.k, n * kv_dim_);
-    v = at_least(buffers_.v, n * kv_dim_);
-  } else {
-    k_cache_[size_t(index)].resize(cached);
-    v_cache_[size_t(index)].resize(cached);
-    k = k_cache_[size_t(index)].data() + past * kv_dim_;
-    v = v_cache_[size_t(index)].data() + past * kv_dim_;
-  }
+  float* k = at_least(buffers_.k, n * kv_dim_);  // [n, kv_heads * head_dim]
+  float* v = at_least(buffers_.v, n * kv_dim_);
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
   Linear::run_together(normed, qkv, pool_);
   kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
@@ -322,25 +329,27 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
       kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
     }
   }
-  if (f16) {
-    k_cache_f16_[size_t(index)].resize(cached);
-    v_cache_f16_[size_t(index)].resize(cached);
-    kernels::f32_to_f16_row(k, k_cache_f16_[size_t(index)].data() + past * kv_dim_, n * kv_dim_);
-    kernels::f32_to_f16_row(v, v_cache_f16_[size_t(index)].data() + past * kv_dim_, n * kv_dim_);
+  const size_t first_head = size_t(index * kv_heads);
+  for (int64_t g = 0; g < kv_heads; ++g) {
+    if (f16) {
+      append_rows(k_cache_f16_[first_head + size_t(g)], k + g * hd, kv_dim_, n, hd);
+      append_rows(v_cache_f16_[first_head + size_t(g)], v + g * hd, kv_dim_, n, hd);
+    } else {
+      append_rows(k_cache_[first_head + size_t(g)], k + g * hd, kv_dim_, n, hd);
+      append_rows(v_cache_[first_head + size_t(g)], v + g * hd, kv_dim_, n, hd);
+    }
   }
   // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
   float* attn = at_least(buffers_.attn, n * q_dim_);  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
   auto head = [&](int64_t h) {
-    const int64_t g = h / group;
+    const size_t g = first_head + size_t(h / group);
     if (f16) {
-      kernels::attention_f16kv(q + h * hd, q_dim_, k_cache_f16_[size_t(index)].data() + g * hd,
-                               v_cache_f16_[size_t(index)].data() + g * hd, kv_dim_, attn + h * hd,
-                               q_dim_, n, past + n, hd, scale, true, past);
+      kernels::attention_f16kv(q + h * hd, q_dim_, k_cache_f16_[g].data(), v_cache_f16_[g].data(), hd,
+                               attn + h * hd, q_dim_, n, past + n, hd, scale, true, past);
     } else {
-      kernels::attention_f32(q + h * hd, q_dim_, k_cache_[size_t(index)].data() + g * hd,
-                             v_cache_[size_t(index)].data() + g * hd, kv_dim_, attn + h * hd,
+      kernels::attention_f32(q + h * hd, q_dim_, k_cache_[g].data(), v_cache_[g].data(), hd, attn + h * hd,
                              q_dim_, n, past + n, hd, scale, true, past);
     }
   };

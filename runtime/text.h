@@ -129,7 +129,7 @@ class TextSession {
     std::vector<float> hidden, normed, branch;  // [n, hidden]
     std::vector<float> gate, up;                // [n, intermediate]
     std::vector<float> q, attn;                 // [n, heads * head_dim]
-    std::vector<float> k, v;                    // [n, kv_heads * head_dim], before an f16 cache
+    std::vector<float> k, v;                    // [n, kv_heads * head_dim], before the cache
     std::vector<float> cos, sin;                // [n, head_dim]
     std::vector<float> logits;                  // [rows, vocab] or [only_ids]
     std::vector<int64_t> image_rows;
@@ -150,8 +150,10 @@ class TextSession {
   Linear lm_head_;                       // [vocab, hidden]; embed_tokens when tied
   const float* final_norm_ = nullptr;    // [hidden]
   std::vector<Layer> layers_;
-  // KV cache per layer: [cache_len, kv_heads * head_dim], k after q/k-norm and rotation; the
-  // f32 vectors or the f16 ones, as kv_cache_ says.
+  // KV cache per layer and KV head, [layer * kv_heads + head] -> [cache_len, head_dim], k after
+  // q/k-norm and rotation; the f32 vectors or the f16 ones, as kv_cache_ says. Head-major, so
+  // the keys one head attends to are contiguous: rows of [cache_len, kv_heads * head_dim] sat
+  // 4 KiB apart for the 2B model, one cache miss per key at long contexts.
   KvCacheType kv_cache_;
   std::vector<std::vector<float>> k_cache_, v_cache_;
   std::vector<std::vector<uint16_t>> k_cache_f16_, v_cache_f16_;
