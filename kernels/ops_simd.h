@@ -208,15 +208,23 @@ struct SimdOps {
         running_sum *= correction;
         map(acc, head_dim, [&](B a) { return a * B(correction); });
         map(scores, tile, [&](B s) { return xsimd::exp(s - B(new_max)); });
-        for (int64_t t = 0; t < tile; ++t) {
-          running_sum += scores[t];
-          const T* vj = v + (j0 + t) * kv_stride;
-          const B p(scores[t]);
-          int64_t d = 0;
-          for (; d + W <= head_dim; d += W) {
-            xsimd::fma(p, load(vj + d), B::load_unaligned(acc + d)).store_unaligned(acc + d);
-          }
-          for (; d < head_dim; ++d) acc[d] += scores[t] * widen(vj[d]);
+        for (int64_t t = 0; t < tile; ++t) running_sum += scores[t];
+        int64_t d = 0;
+        for (; d + 8 * W <= head_dim; d += 8 * W) accumulate_row<8>(v, kv_stride, j0, tile, d, scores, acc);
+        if (d + 4 * W <= head_dim) {
+          accumulate_row<4>(v, kv_stride, j0, tile, d, scores, acc);
+          d += 4 * W;
+        }
+        if (d + 2 * W <= head_dim) {
+          accumulate_row<2>(v, kv_stride, j0, tile, d, scores, acc);
+          d += 2 * W;
+        }
+        if (d + W <= head_dim) {
+          accumulate_row<1>(v, kv_stride, j0, tile, d, scores, acc);
+          d += W;
+        }
+        for (; d < head_dim; ++d) {
+          for (int64_t t = 0; t < tile; ++t) acc[d] += scores[t] * widen(v[(j0 + t) * kv_stride + d]);
         }
         running_max = new_max;
       }
@@ -224,6 +232,21 @@ struct SimdOps {
       const float inv = visible > 0 ? 1.0f / running_sum : 0.0f;
       for (int64_t d = 0; d < head_dim; ++d) oi[d] = acc[d] * inv;
     }
+  }
+
+  // acc[dc .. dc + C*W) += sum over the tile's keys of p[t] v[j0 + t]: the C output vectors stay
+  // in registers for the whole tile, so consecutive keys do not wait on a store and a reload.
+  template <int64_t C, class T>
+  static void accumulate_row(const T* v, int64_t kv_stride, int64_t j0, int64_t tile, int64_t dc, const float* p,
+                             float* acc) {
+    B a[C];
+    for (int64_t c = 0; c < C; ++c) a[c] = B::load_unaligned(acc + dc + c * W);
+    for (int64_t t = 0; t < tile; ++t) {
+      const T* vj = v + (j0 + t) * kv_stride + dc;
+      const B pb(p[t]);
+      for (int64_t c = 0; c < C; ++c) a[c] = xsimd::fma(pb, load(vj + c * W), a[c]);
+    }
+    for (int64_t c = 0; c < C; ++c) a[c].store_unaligned(acc + dc + c * W);
   }
 
   // Many queries (the ViT, prefill): register tiles of kBlockQueries queries x kBlockKeys keys,
