@@ -24,7 +24,7 @@ TensorStorage storage_for(TensorRole role, DType weights) {
       return {weights, 0, 0};
     case TensorRole::kPatchEmbed:
     case TensorRole::kPosEmbed:
-      return {quantized ? DType::BF16 : weights, 0, 0};
+      return {quantized ? DType::F32 : weights, 0, 0};
     case TensorRole::kBias:
     case TensorRole::kNormWeight:
     case TensorRole::kNormBias:

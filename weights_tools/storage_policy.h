@@ -8,7 +8,9 @@
 //   gains nothing over q8_0). A tied embedding is one packed matrix: the lm_head product reads it
 //   whole and the embedding lookup dequantizes one row per token, so no second copy is stored.
 //   The patch embedding (a 1536-wide conv fed raw pixels, 0.1% of the weights) and the position
-//   table (interpolated, never multiplied) stay bf16.
+//   table (interpolated, never multiplied) are f32, read in place from the mapped file: as bf16
+//   they were upcast at load, 15.7 MB of fresh pages for the 2B model, most of a 60-87 ms load
+//   (docs/performance.md); f32 costs 7.9 MB more file (0.6% of 2B q4).
 // Norm weights and all biases are f32 in every case (tiny, and added in f32).
 #pragma once
 

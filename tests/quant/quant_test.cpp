@@ -98,7 +98,8 @@ TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
   EXPECT_TRUE(linear.packed());
   EXPECT_EQ(storage_for(TensorRole::kEmbedding, DType::Q4_0).dtype, DType::Q8_0);
   EXPECT_EQ(storage_for(TensorRole::kNormWeight, DType::Q8_0).dtype, DType::F32);
-  EXPECT_EQ(storage_for(TensorRole::kPatchEmbed, DType::Q8_0).dtype, DType::BF16);
+  EXPECT_EQ(storage_for(TensorRole::kPatchEmbed, DType::Q8_0).dtype, DType::F32);
+  EXPECT_EQ(storage_for(TensorRole::kPosEmbed, DType::Q4_0).dtype, DType::F32);
   EXPECT_FALSE(storage_for(TensorRole::kLinear, DType::BF16).packed());
   EXPECT_THROW(storage_for(TensorRole::kLinear, DType::F16), Error);
 }
