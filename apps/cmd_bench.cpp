@@ -75,11 +75,11 @@ taihri::ImageSize camera_model_input(const std::string& camera, double fx, const
 
 // Whole requests on a random image whose focal unification keeps its size (fx = the unified
 // focal): per joint count and decoder mode, the passes after the prefill and the times.
-nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::KvCacheType kv_cache,
+nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::KvCache kv_cache,
                                      taihri::ImageSize size, double focal) {
   taihri::SessionOptions options;
   options.threads = threads;
-  options.kv_cache = kv_cache == taihri::KvCacheType::kF16 ? taihri::KvCache::kF16 : taihri::KvCache::kF32;
+  options.kv_cache = kv_cache;
   const std::unique_ptr<taihri::Session> session = taihri::Session::open(model, options);
   std::mt19937 rng(2);
   std::uniform_int_distribution<int> byte(0, 255);
@@ -171,8 +171,7 @@ int run_bench(const std::vector<std::string>& args) {
   const taihri::Weights weights(file);
   taihri::VisionEncoder vision(weights);
   const std::optional<std::string> kv_flag = flags.get("kv-cache");
-  taihri::TextSession text(weights, kv_flag ? taihri::parse_kv_cache_type(*kv_flag)
-                                            : taihri::default_kv_cache_type(weights));
+  taihri::TextSession text(weights, kv_flag ? taihri::parse_kv_cache_type(*kv_flag) : taihri::KvCache::kModelDefault);
   taihri::kernels::ThreadPool pool{static_cast<int>(threads)};
   vision.set_thread_pool(&pool);
   text.set_thread_pool(&pool);

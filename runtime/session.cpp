@@ -106,10 +106,7 @@ std::unique_ptr<Session> Session::open(const std::string& model_path, const Sess
   }
   impl->weights = std::make_unique<Weights>(impl->file);
   impl->vision = std::make_unique<VisionEncoder>(*impl->weights);
-  const KvCacheType kv_cache = options.kv_cache == KvCache::kF16   ? KvCacheType::kF16
-                               : options.kv_cache == KvCache::kF32 ? KvCacheType::kF32
-                                                                   : default_kv_cache_type(*impl->weights);
-  impl->text = std::make_unique<TextSession>(*impl->weights, kv_cache);
+  impl->text = std::make_unique<TextSession>(*impl->weights, options.kv_cache);
   impl->grammar = grammar::Grammar::compile(
       grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
   impl->bin_value = grammar::bin_values(*impl->grammar);

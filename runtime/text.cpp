@@ -94,22 +94,27 @@ void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t h
   }
 }
 
-const char* kv_cache_type_name(KvCacheType type) { return type == KvCacheType::kF16 ? "f16" : "f32"; }
+const char* kv_cache_type_name(KvCache type) { return type == KvCache::kF16 ? "f16" : "f32"; }
 
-KvCacheType parse_kv_cache_type(const std::string& name) {
-  if (name == "f32") return KvCacheType::kF32;
-  if (name == "f16") return KvCacheType::kF16;
+KvCache parse_kv_cache_type(const std::string& name) {
+  if (name == "f32") return KvCache::kF32;
+  if (name == "f16") return KvCache::kF16;
   throw Error("--kv-cache must be f32 or f16, not '" + name + "'");
 }
 
-KvCacheType default_kv_cache_type(const Weights& weights) {
-  return weights.find_packed("model.language_model.layers.0.self_attn.q_proj.weight") ? KvCacheType::kF16
-                                                                                     : KvCacheType::kF32;
+namespace {
+
+KvCache resolve_kv_cache(KvCache requested, const Weights& weights) {
+  if (requested != KvCache::kModelDefault) return requested;
+  return weights.find_packed("model.language_model.layers.0.self_attn.q_proj.weight") ? KvCache::kF16
+                                                                                     : KvCache::kF32;
 }
 
-TextSession::TextSession(const Weights& weights, KvCacheType kv_cache)
+}  // namespace
+
+TextSession::TextSession(const Weights& weights, KvCache kv_cache)
     : weights_(weights), config_(weights.config().text), tokens_(weights.config().tokens),
-      kv_cache_(kv_cache) {
+      kv_cache_(resolve_kv_cache(kv_cache, weights)) {
   const TextConfig& c = config_;
   if (c.num_attention_heads <= 0 || c.num_key_value_heads <= 0 ||
       c.num_attention_heads % c.num_key_value_heads || c.head_dim <= 0 || c.head_dim % 2) {
@@ -162,7 +167,7 @@ TextSession::TextSession(const Weights& weights, KvCacheType kv_cache)
     layers_.push_back(l);
   }
   const size_t cache_heads = layers_.size() * size_t(c.num_key_value_heads);
-  if (kv_cache_ == KvCacheType::kF16) {
+  if (kv_cache_ == KvCache::kF16) {
     k_cache_f16_.resize(cache_heads);
     v_cache_f16_.resize(cache_heads);
   } else {
@@ -172,7 +177,7 @@ TextSession::TextSession(const Weights& weights, KvCacheType kv_cache)
 }
 
 uint64_t TextSession::kv_cache_bytes() const {
-  const uint64_t value_bytes = kv_cache_ == KvCacheType::kF16 ? 2 : 4;
+  const uint64_t value_bytes = kv_cache_ == KvCache::kF16 ? 2 : 4;
   return 2 * uint64_t(layers_.size()) * uint64_t(cache_len_) * uint64_t(kv_dim_) * value_bytes;
 }
 
@@ -312,7 +317,7 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   const float eps = float(config_.rms_norm_eps);
   // Qwen3VLTextAttention: q/k projections, per-head q_norm / k_norm, then the rotation.
   float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
-  const bool f16 = kv_cache_ == KvCacheType::kF16;
+  const bool f16 = kv_cache_ == KvCache::kF16;
   const int64_t past = cache_len_;
   float* k = at_least(buffers_.k, n * kv_dim_);  // [n, kv_heads * head_dim]
   float* v = at_least(buffers_.v, n * kv_dim_);

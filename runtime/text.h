@@ -13,6 +13,7 @@
 #include "runtime/model_config.h"
 #include "runtime/vision.h"
 #include "runtime/weights.h"
+#include "taihri/session.h"
 
 namespace taihri {
 
@@ -47,20 +48,17 @@ struct TextTrace {
   std::vector<float> final_hidden;                        // [L, hidden]
 };
 
-// How the KV cache stores keys and values: f32 (the reference) or IEEE f16 (half the memory
-// and the attention reads; docs/performance.md has the measured cost).
-enum class KvCacheType { kF32, kF16 };
-
-const char* kv_cache_type_name(KvCacheType type);
+// "f32" / "f16" of a resolved KvCache (include/taihri/session.h).
+const char* kv_cache_type_name(KvCache type);
 // "f32" / "f16" (--kv-cache); throws taihri::Error otherwise.
-KvCacheType parse_kv_cache_type(const std::string& name);
-// f16 when the decoder's Linear layers are packed (q8/q4 files), f32 for f32/bf16 files.
-KvCacheType default_kv_cache_type(const Weights& weights);
+KvCache parse_kv_cache_type(const std::string& name);
 
 class TextSession {
  public:
   // Resolves and shape-checks every text tensor; `weights` must outlive the session.
-  explicit TextSession(const Weights& weights, KvCacheType kv_cache = KvCacheType::kF32);
+  // kModelDefault: an f16 cache when the decoder's Linear layers are packed (q8/q4 files), f32
+  // for f32/bf16 files.
+  explicit TextSession(const Weights& weights, KvCache kv_cache = KvCache::kModelDefault);
 
   // Runs `ids` at the end of the cache. `image` (may be null when no id is an image pad)
   // supplies one embedding row per image_token_id, in order, and its DeepStack features.
@@ -97,7 +95,7 @@ class TextSession {
   uint64_t decode_weight_bytes() const;
   // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
   void truncate(int64_t length);
-  KvCacheType kv_cache_type() const { return kv_cache_; }
+  KvCache kv_cache_type() const { return kv_cache_; }  // kF32 or kF16
   // Bytes the KV cache holds for its cache_len() tokens.
   uint64_t kv_cache_bytes() const;
 
@@ -154,7 +152,7 @@ class TextSession {
   // q/k-norm and rotation; the f32 vectors or the f16 ones, as kv_cache_ says. Head-major, so
   // the keys one head attends to are contiguous: rows of [cache_len, kv_heads * head_dim] sat
   // 4 KiB apart for the 2B model, one cache miss per key at long contexts.
-  KvCacheType kv_cache_;
+  KvCache kv_cache_;
   std::vector<std::vector<float>> k_cache_, v_cache_;
   std::vector<std::vector<uint16_t>> k_cache_f16_, v_cache_f16_;
   int64_t cache_len_ = 0;

@@ -378,7 +378,7 @@ std::vector<VerifyRow> verify_fixture(const std::string& dir, const ModelFile& m
 
   // Text decoder prefill over the whole prompt.
   const int64_t length = int64_t(ids.size());
-  TextSession session(weights, options.kv_cache.value_or(default_kv_cache_type(weights)));
+  TextSession session(weights, options.kv_cache);
   const int64_t vocab = session.vocab_size();
   TextTrace ttrace;
   const std::vector<float> prompt_logits = session.prefill(ids, &image, rope, length, &ttrace);
@@ -508,7 +508,7 @@ QuantizedAccuracy quantized_accuracy(const std::string& dir, const ModelFile& mo
   const RopeIndex rope = get_rope_index(ids, {&grid, 1}, config.vision.spatial_merge_size,
                                         config.tokens.image_token_id);
   const int64_t length = int64_t(ids.size());
-  TextSession session(weights, options.kv_cache.value_or(default_kv_cache_type(weights)));
+  TextSession session(weights, options.kv_cache);
   const int64_t vocab = session.vocab_size();
   const std::vector<float> logits = session.prefill(ids, &image, rope, length);
 

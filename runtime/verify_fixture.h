@@ -4,7 +4,6 @@
 #pragma once
 
 #include <functional>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,8 +26,8 @@ struct VerifyOptions {
   std::string tokenizer;
   // Decodes an image file (the runtime itself has no codecs: apps and tests pass OpenCV's).
   std::function<RgbImage(const std::string& path)> load_image;
-  // The KV cache of the text decoder; unset: default_kv_cache_type of the model (f32 for f32/bf16).
-  std::optional<KvCacheType> kv_cache;
+  // The KV cache of the text decoder (kModelDefault: f32 for f32/bf16 files, f16 for q8/q4).
+  KvCache kv_cache = KvCache::kModelDefault;
 };
 
 // Runs the fixture in `dir` through `model` (the fixture's HF checkpoint, converted by the
@@ -45,7 +44,7 @@ struct QuantizedAccuracy {
   double logits_cosine = 0;  // last-position logits against logits_last.npy
   double top1_agreement = 0;  // share of prompt positions whose argmax is prompt_top20_ids[:, 0]
   int64_t positions = 0;
-  KvCacheType kv_cache = KvCacheType::kF32;  // the one the figures were measured with
+  KvCache kv_cache = KvCache::kF32;  // the one the figures were measured with
   // Largest golden top-1/top-2 logit gap among the positions whose argmax differs: how big an
   // error the disagreements need (0 when all agree).
   double largest_missed_margin = 0;

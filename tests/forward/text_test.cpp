@@ -282,8 +282,9 @@ TEST(TextDecoder, F16CacheDecodesLikeItsPrefillAndNearTheF32Reference) {
   const RopeIndex full_rope = get_rope_index(full, {&grid, 1}, 2, 150);
   const int64_t L = int64_t(ids.size()), V = config.text.vocab_size;
 
-  TextSession f16(weights, KvCacheType::kF16), f16_full(weights, KvCacheType::kF16), f32(weights);
-  EXPECT_EQ(f16.kv_cache_type(), KvCacheType::kF16);
+  TextSession f16(weights, KvCache::kF16), f16_full(weights, KvCache::kF16), f32(weights);
+  EXPECT_EQ(f16.kv_cache_type(), KvCache::kF16);
+  EXPECT_EQ(f32.kv_cache_type(), KvCache::kF32);
   const std::vector<float> full_f16 = f16_full.prefill(full, &image, full_rope, int64_t(full.size()));
   const std::vector<float> full_f32 = f32.prefill(full, &image, full_rope, int64_t(full.size()));
   f16.prefill(ids, &image, rope);
@@ -305,8 +306,9 @@ TEST(TextDecoder, F16CacheDecodesLikeItsPrefillAndNearTheF32Reference) {
 
 TEST(TextDecoder, KvCacheTypeFollowsTheWeights) {
   const ModelFile file = test::random_model(test::tiny_config(), 31);
-  EXPECT_EQ(default_kv_cache_type(Weights(file)), KvCacheType::kF32);
-  EXPECT_EQ(parse_kv_cache_type("f16"), KvCacheType::kF16);
+  const Weights weights(file);
+  EXPECT_EQ(TextSession(weights).kv_cache_type(), KvCache::kF32);
+  EXPECT_EQ(parse_kv_cache_type("f16"), KvCache::kF16);
   EXPECT_THROW(parse_kv_cache_type("int8"), Error);
 }
 

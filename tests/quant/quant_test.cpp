@@ -152,7 +152,7 @@ QuantizedAccuracy fixture_accuracy(DType weights) {
   options.load_image = load_image;
   const QuantizedAccuracy acc = quantized_accuracy(kFixture, model, options);
   // Quantized files decode over an f16 KV cache unless told otherwise.
-  EXPECT_EQ(acc.kv_cache, KvCacheType::kF16);
+  EXPECT_EQ(acc.kv_cache, KvCache::kF16);
   return acc;
 }
 
