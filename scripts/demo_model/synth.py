@@ -318,18 +318,23 @@ _CENTRE_PARTS = [
     ("shirt", "torso", ("spine1", (0, 0, 0)), ("spine3", (0, 0.05, 0)), 0.11, 0.11, 0.0),
     # The neck sorts as if 5 cm farther: from behind, the hair must cover it.
     ("skin", "", ("neck", (0, -0.03, 0)), ("head", (0, -0.02, -0.01)), 0.05, 0.05, -0.05),
+    # The open collar: a front-only cue, hidden by the torso from behind.
+    ("skin", "", ("spine3", (0, 0.17, 0.03)), ("spine3", (0, 0.11, 0.085)), 0.03, 0.012, 0.01),
 ]
 # Head parts scale with the head, not with the girth.
 _HEAD_PARTS = [
     ("skin", "head", ("head", (0, 0.045, 0.0)), None, 0.09, 0.09, 0.0),  # cranium
     ("skin", "head", ("head", (0, -0.035, 0.025)), None, 0.068, 0.068, 0.0),  # jaw
     ("nose", "", ("head", (0, -0.005, 0.1)), None, 0.016, 0.016, 0.03),
-    ("eyes", "", ("head", (0.032, 0.025, 0.083)), None, 0.011, 0.011, 0.01),
-    ("eyes", "", ("head", (-0.032, 0.025, 0.083)), None, 0.011, 0.011, 0.01),
+    ("eyes", "", ("head", (0.032, 0.025, 0.083)), None, 0.014, 0.014, 0.01),
+    ("eyes", "", ("head", (-0.032, 0.025, 0.083)), None, 0.014, 0.014, 0.01),
+    ("mouth", "", ("head", (-0.02, -0.058, 0.078)), ("head", (0.02, -0.058, 0.078)), 0.009, 0.009, 0.01),
 ]
 _SHORT_HAIR = ("hair", "", ("head", (0, 0.055, -0.015)), None, 0.092, 0.092, 0.0)
 _LONG_HAIR = ("hair", "", ("head", (0, 0.03, -0.045)), ("head", (0, -0.12, -0.06)), 0.075, 0.06, 0.0)
-_DETAILS = ("nose", "eyes")  # too small to shade: drawn flat
+# Down to the nape, so that a head seen from behind is hair, not a face under a fringe.
+_BACK_HAIR = ("hair", "", ("head", (0, 0.03, -0.05)), ("head", (0, -0.045, -0.045)), 0.072, 0.062, 0.0)
+_DETAILS = ("nose", "eyes", "mouth")  # too small to shade: drawn flat
 
 _SKIN_TONES = [(255, 224, 196), (241, 194, 167), (224, 172, 138), (234, 190, 160), (198, 134, 98),
                (160, 104, 72), (120, 78, 52), (90, 58, 40)]
@@ -381,7 +386,7 @@ def _clothing_colours(rng) -> dict:
         "pants": pants, "shin": pants if long_pants else skin,
         "shoes": _jitter(rng, _SHOE_COLOURS[rng.integers(len(_SHOE_COLOURS))], 0.1),
         "hair": _jitter(rng, _HAIR_COLOURS[rng.integers(len(_HAIR_COLOURS))], 0.1),
-        "nose": skin * 0.82, "eyes": np.array([35.0, 28.0, 25.0]),
+        "nose": skin * 0.82, "eyes": np.array([35.0, 28.0, 25.0]), "mouth": skin * np.array([0.72, 0.45, 0.45]),
     }
 
 
@@ -400,7 +405,7 @@ def sample_person(rng: np.random.Generator) -> Person:
     parts = _CENTRE_PARTS + _SIDE_PARTS + [_mirror_part(p) for p in _SIDE_PARTS]
     head_parts = list(_HEAD_PARTS)
     if hair > 0.1:  # 10% bald
-        head_parts.append(_SHORT_HAIR)
+        head_parts += [_SHORT_HAIR, _BACK_HAIR]
     if hair > 0.7:
         head_parts.append(_LONG_HAIR)
     rows = [(p, girth) for p in parts] + [(p, factors["head"]) for p in head_parts]

@@ -91,9 +91,10 @@ def training_example(encoder, seed, split, index):
     cells = joint_cells(sample, grid)
     return {"pixels": pixels, "grid": grid, "ids": ids, "mask": mask, "joints": joints,
             "xyz": sample.joints3d, "uv": sample.joints2d[joints], "size": (width, height), "cells": cells,
-            "pointers": pointer_targets(ids, encoder.image_start, cells)}
+            "pointers": pointer_targets(ids, encoder.image_start, cells), "facing": facing_target(sample.joints3d)}
 
 
+JOINT = {name: j for j, name in enumerate(synth.JOINT_NAMES)}
 JOINT_IDS = {TOKENIZER.id(f"<|{name}|>"): j for j, name in enumerate(synth.JOINT_NAMES)}
 BIN0 = TOKENIZER.id("<0>")
 
@@ -145,6 +146,20 @@ def joint_cells(sample, grid):
     return np.array(cells, dtype=np.float64).reshape(-1, 8)
 
 
+def facing_target(joints3d):
+    """(faces the camera, weight) of the person: the torso's forward normal (shoulder line x
+    spine, right-handed) against the line of sight to the chest. Without this signal the model
+    learnt that the joint on the image's right is the person's left, and swapped the sides of
+    almost every person seen from behind. Side views (normal across the line of sight) weigh
+    little, because their sides are not decided by facing."""
+    across = joints3d[JOINT["left_shoulder"]] - joints3d[JOINT["right_shoulder"]]
+    up = joints3d[JOINT["neck"]] - joints3d[JOINT["pelvis"]]
+    forward = np.cross(across, up)
+    chest = joints3d[JOINT["spine3"]]
+    f = -float(np.dot(forward, chest)) / max(1e-9, float(np.linalg.norm(forward) * np.linalg.norm(chest)))
+    return (float(f > 0), min(1.0, 3.0 * abs(f)))
+
+
 class JointCellHead(torch.nn.Module):
     """Training-only dense supervision of the vision tower: from each merged image token (what the
     decoder receives), whether each joint lies in its cell, and where (2D and 3D). The decoder
@@ -154,8 +169,24 @@ class JointCellHead(torch.nn.Module):
         super().__init__()
         self.joints = joints
         self.proj = torch.nn.Linear(width, joints * 6)
+        self.facing = torch.nn.Linear(width, 1)
 
-    def loss(self, image_embeds, cells, grids):
+    def facing_loss(self, image_embeds, cells, grids, facing):
+        """Every token near the person (the joints' cells and their neighbours) says whether the
+        person faces the camera: the token the decoder reads for a joint must know which side it
+        is on."""
+        tokens = np.unique(cells[:, 0].astype(np.int64))
+        if len(tokens) == 0:
+            return image_embeds.sum() * 0.0
+        image = np.searchsorted(token_offsets(grids), tokens, side="right") - 1
+        target = torch.from_numpy(facing[image, 0]).float()
+        weight = torch.from_numpy(facing[image, 1]).float()
+        logits = self.facing(image_embeds[torch.from_numpy(tokens)])[:, 0]
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, target, reduction="none")
+        return (weight * bce).sum() / weight.sum().clamp(min=1e-6)
+
+    def loss(self, image_embeds, cells, grids, facing):
+        facing_bce = self.facing_loss(image_embeds, cells, grids, facing)
         pred = self.proj(image_embeds).view(-1, self.joints, 6)
         neighbours, cells = cells, cells[cells[:, 7] == 1]
         presence = torch.zeros(pred.shape[:2])
@@ -165,7 +196,7 @@ class JointCellHead(torch.nn.Module):
         bce = torch.nn.functional.binary_cross_entropy_with_logits(pred[..., 0], presence,
                                                                    pos_weight=torch.tensor(8.0))
         if len(cells) == 0:
-            return bce
+            return bce + facing_bce
         # Each joint also competes across its image's tokens, which is what the decoder's choice is.
         offsets = token_offsets(grids)
         image = np.searchsorted(offsets, cells[:, 0], side="right") - 1
@@ -180,7 +211,7 @@ class JointCellHead(torch.nn.Module):
         around = torch.from_numpy(neighbours[:, 0].astype(np.int64))
         around_joint = torch.from_numpy(neighbours[:, 1].astype(np.int64))
         where = torch.from_numpy(neighbours[:, 2:7]).float()
-        return bce + token_ce + 5.0 * (pred[around, around_joint, 1:] - where).abs().mean()
+        return bce + token_ce + 5.0 * (pred[around, around_joint, 1:] - where).abs().mean() + facing_bce
 
 
 def use_linear_patch_embed(model):
@@ -198,19 +229,30 @@ def use_linear_patch_embed(model):
 
 @torch.no_grad()
 def cell_accuracy(model, cell_head, images):
-    """Share of in-frame joints whose most confident token is the one that holds them."""
+    """Share of in-frame joints whose most confident token is the one that holds them, the same
+    for the people seen from behind alone, and the share of images whose facing the mean facing
+    logit of the person's tokens gets right."""
     model.eval()
-    pixels, grids, cells = collate_vision(images)
+    pixels, grids, cells, _ = collate_vision(images)
     embeds, _ = model.model.visual(pixels, grids)
     pred = cell_head.proj(embeds).view(-1, cell_head.joints, 6)[..., 0]
+    facing_logits = cell_head.facing(embeds)[:, 0]
     offsets = token_offsets(grids)
-    hits = 0
+    hits, away_hits, away_joints, facing_hits = 0, 0, 0, 0
     for b, e in enumerate(images):
         block = pred[offsets[b]:offsets[b + 1]]
         exact = e["cells"][e["cells"][:, 7] == 1]
-        hits += sum(int(block[:, int(j)].argmax()) == int(t) for t, j in exact[:, :2])
+        mine = sum(int(block[:, int(j)].argmax()) == int(t) for t, j in exact[:, :2])
+        hits += mine
+        if e["facing"][0] == 0:
+            away_hits += mine
+            away_joints += len(exact)
+        tokens = np.unique(e["cells"][:, 0].astype(np.int64))
+        if len(tokens):
+            facing_hits += int((facing_logits[offsets[b] + torch.from_numpy(tokens)].mean() > 0) == (e["facing"][0] == 1))
     model.train()
-    return hits / max(1, sum(int((e["cells"][:, 7] == 1).sum()) for e in images))
+    joints = max(1, sum(int((e["cells"][:, 7] == 1).sum()) for e in images))
+    return round(hits / joints, 3), round(away_hits / max(1, away_joints), 3), round(facing_hits / len(images), 3)
 
 
 def train_vision(model, cell_head, optimizer, args, log, save, first_image):
@@ -232,9 +274,9 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
             last_save = time.time()
         images = [vision_example(args.seed, 10_000_000 + index + i) for i in range(args.vision_batch)]
         index += args.vision_batch
-        pixels, grids, cells = collate_vision(images)
+        pixels, grids, cells, facing = collate_vision(images)
         embeds, _ = model.model.visual(pixels, grids)
-        loss = cell_head.loss(embeds, cells, grids)
+        loss = cell_head.loss(embeds, cells, grids, facing)
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(loss.item())
@@ -242,13 +284,15 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
             record = {"vision_step": step, "vision_minutes": round((time.time() - start) / 60, 2),
                       "cell_loss": round(float(np.mean(losses)), 4), "images": index, "lr": lr}
             if step % 200 == 0:
-                record["cell_accuracy"] = round(cell_accuracy(model, cell_head, val), 3)
+                record["cell_accuracy"], record["cell_accuracy_away"], record["facing_accuracy"] = \
+                    cell_accuracy(model, cell_head, val)
             losses = []
             print(json.dumps(record), flush=True)
             log.write(json.dumps(record) + "\n")
             log.flush()
-    print(json.dumps({"vision_done_steps": step, "cell_accuracy": round(cell_accuracy(model, cell_head, val), 3)}),
-          flush=True)
+    accuracy, away, facing = cell_accuracy(model, cell_head, val)
+    print(json.dumps({"vision_done_steps": step, "cell_accuracy": accuracy, "cell_accuracy_away": away,
+                      "facing_accuracy": facing}), flush=True)
     return index
 
 
@@ -268,7 +312,8 @@ def vision_example(seed, index):
     step than the decoder reads, for a quarter of the step's time."""
     sample = synth.make_sample(seed, "vision", index, unified_focal=UNIFIED_FOCAL)
     pixels, grid = preprocess(sample.image, min_pixels=TASK_MIN_PIXELS, max_pixels=TASK_MAX_PIXELS)
-    return {"pixels": pixels, "grid": grid, "cells": joint_cells(sample, grid)}
+    return {"pixels": pixels, "grid": grid, "cells": joint_cells(sample, grid),
+            "facing": facing_target(sample.joints3d)}
 
 
 def collate_vision(examples):
@@ -276,7 +321,8 @@ def collate_vision(examples):
     grids = torch.tensor(np.stack([np.asarray(e["grid"]).reshape(3) for e in examples]), dtype=torch.long)
     offsets = token_offsets(grids)
     cells = np.concatenate([e["cells"] + np.array([offsets[b], 0, 0, 0, 0, 0, 0, 0]) for b, e in enumerate(examples)])
-    return pixels, grids, cells
+    facing = np.array([e["facing"] for e in examples], dtype=np.float64).reshape(-1, 2)
+    return pixels, grids, cells, facing
 
 
 def collate(examples, pad_id):
@@ -290,10 +336,10 @@ def collate(examples, pad_id):
         attention[b, :n] = 1
         scored[b, :n] = torch.from_numpy(e["mask"])
     # Joint cells with token indexes into the concatenated image tokens of the batch.
-    pixels, grids, cells = collate_vision(examples)
+    pixels, grids, cells, facing = collate_vision(examples)
     pointers = np.concatenate([np.column_stack([np.full(len(e["pointers"]), b), e["pointers"]])
                                for b, e in enumerate(examples)]).reshape(-1, 4)
-    return ids, attention, scored, pixels, grids, cells, pointers
+    return ids, attention, scored, pixels, grids, cells, pointers, facing
 
 
 def soft_targets(target_ids, vocab, bin0, sigma):
@@ -461,8 +507,12 @@ def main():
         state = torch.load(ckpt_path)
         model.load_state_dict(state["model"])
         if "cell_head" in state:
-            optimizer.add_param_group({"params": list(cell_head.parameters())})
-            cell_head.load_state_dict(state["cell_head"])
+            optimizer.add_param_group({"params": list(cell_head.proj.parameters())})
+            # Checkpoints before session 6 have no facing head (nor its optimizer group).
+            has_facing = "facing.weight" in state["cell_head"]
+            if has_facing:
+                optimizer.add_param_group({"params": list(cell_head.facing.parameters())})
+            cell_head.load_state_dict(state["cell_head"], strict=has_facing)
         optimizer.load_state_dict(state["optimizer"])
         step, trained_s, index = state["step"], state["trained_s"], state["index"]
         extra_index = state.get("extra_index", 0)
@@ -470,7 +520,9 @@ def main():
         vision_images = state.get("vision_images", 21_632 if "cell_head" in state else 0)
         print(f"resumed at step {step}, {trained_s / 60:.1f} min")
     if len(optimizer.param_groups) == 1:
-        optimizer.add_param_group({"params": list(cell_head.parameters())})
+        optimizer.add_param_group({"params": list(cell_head.proj.parameters())})
+    if len(optimizer.param_groups) == 2:
+        optimizer.add_param_group({"params": list(cell_head.facing.parameters())})
     if args.export_only:
         model.load_state_dict(torch.load(ckpt_path)["model"])
         export(model, hf_config, args.out)
@@ -504,14 +556,14 @@ def main():
         batch = collate(examples, pad_id)
         answer_loss, logits, target = scored_loss(model, batch, bin0, args.sigma)
         value_loss = bin_value_loss(logits, target, bin0)
-        cell_loss = cell_head.loss(tap.image_embeds, batch[5], batch[4])
+        cell_loss = cell_head.loss(tap.image_embeds, batch[5], batch[4], batch[7])
         point_loss, point_mass = pointer_loss(model, batch[6])
         if args.extra_images:
             extra = [vision_example(args.seed, extra_index + i) for i in range(args.extra_images)]
             extra_index += args.extra_images
-            pixels, grids, cells = collate_vision(extra)
+            pixels, grids, cells, facing = collate_vision(extra)
             image_embeds, _ = model.model.visual(pixels, grids)
-            cell_loss = cell_loss + cell_head.loss(image_embeds, cells, grids)
+            cell_loss = cell_loss + cell_head.loss(image_embeds, cells, grids, facing)
         loss = (answer_loss + args.cell_weight * cell_loss + args.pointer_weight * point_loss
                 + args.value_weight * value_loss)
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
