@@ -160,6 +160,9 @@ def facing_target(joints3d):
     return (float(f > 0), min(1.0, 3.0 * abs(f)))
 
 
+FACING_HEAD_WEIGHT = 2.0
+
+
 class JointCellHead(torch.nn.Module):
     """Training-only dense supervision of the vision tower: from each merged image token (what the
     decoder receives), whether each joint lies in its cell, and where (2D and 3D). The decoder
@@ -174,8 +177,14 @@ class JointCellHead(torch.nn.Module):
     def facing_loss(self, image_embeds, cells, grids, facing):
         """Every token near the person (the joints' cells and their neighbours) says whether the
         person faces the camera: the token the decoder reads for a joint must know which side it
-        is on."""
-        tokens = np.unique(cells[:, 0].astype(np.int64))
+        is on. The tokens around the head, where the face or the back of the head shows, count
+        again on their own."""
+        near_head = np.isin(cells[:, 1], (JOINT["head"], JOINT["neck"]))
+        return (self._facing_bce(image_embeds, cells[:, 0], grids, facing)
+                + FACING_HEAD_WEIGHT * self._facing_bce(image_embeds, cells[near_head, 0], grids, facing))
+
+    def _facing_bce(self, image_embeds, token_column, grids, facing):
+        tokens = np.unique(token_column.astype(np.int64))
         if len(tokens) == 0:
             return image_embeds.sum() * 0.0
         image = np.searchsorted(token_offsets(grids), tokens, side="right") - 1
@@ -187,6 +196,7 @@ class JointCellHead(torch.nn.Module):
 
     def loss(self, image_embeds, cells, grids, facing):
         facing_bce = self.facing_loss(image_embeds, cells, grids, facing)
+        self.last_facing_loss = float(facing_bce)
         pred = self.proj(image_embeds).view(-1, self.joints, 6)
         neighbours, cells = cells, cells[cells[:, 7] == 1]
         presence = torch.zeros(pred.shape[:2])
@@ -264,7 +274,7 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
     val = [vision_example(args.seed + 1, i) for i in range(96)]
     start, step, index = time.time(), 0, first_image
     last_save = start
-    losses = []
+    losses, facing_losses = [], []
     while time.time() - start < args.vision_minutes * 60:
         lr = learning_rate((time.time() - start) / (args.vision_minutes * 60), args.vision_lr)
         for group in optimizer.param_groups:
@@ -280,13 +290,15 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(loss.item())
+        facing_losses.append(cell_head.last_facing_loss)
         if step % 50 == 0:
             record = {"vision_step": step, "vision_minutes": round((time.time() - start) / 60, 2),
-                      "cell_loss": round(float(np.mean(losses)), 4), "images": index, "lr": lr}
+                      "cell_loss": round(float(np.mean(losses)), 4),
+                      "facing_loss": round(float(np.mean(facing_losses)), 4), "images": index, "lr": lr}
             if step % 200 == 0:
                 record["cell_accuracy"], record["cell_accuracy_away"], record["facing_accuracy"] = \
                     cell_accuracy(model, cell_head, val)
-            losses = []
+            losses, facing_losses = [], []
             print(json.dumps(record), flush=True)
             log.write(json.dumps(record) + "\n")
             log.flush()
