@@ -123,6 +123,9 @@ expected_features() {
   esac
 }
 
+# The demo model's held-out test runs 2,400 requests natively; emulated, a slice of the images
+# shows the same thing on each ARM path in a fraction of the time.
+export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-12}"
 failed=()
 for cpu in "${CPUS[@]}"; do
   phase "ctest under qemu-aarch64 -cpu $cpu"

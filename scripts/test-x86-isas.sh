@@ -46,6 +46,8 @@ echo "$native_report"
 supported="$(sed -n 's/^supported isas: //p' <<<"$native_report")"
 best="$(sed -n 's/^best isa: //p' <<<"$native_report")"
 
+# The demo model's held-out test: a slice of its images per forced path (all of them natively).
+export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-40}"
 failed=()
 for isa in $supported; do
   [ "$isa" = "$best" ] && continue

@@ -23,6 +23,16 @@ add_test(NAME make_tiny_random_models
                           --tokenizer ${TAIHRI_SHARED_DIR}/tokenizer/tokenizer_taihri.json")
 set_tests_properties(make_tiny_random_models PROPERTIES FIXTURES_SETUP tiny_models)
 set(areas_needing_models session)
+# The demo model (apps/demo/hf: bf16 weights trained by scripts/demo_model) converted to each
+# weight type once per ctest run, for tests/demo.
+set(TAIHRI_DEMO_MODELS ${CMAKE_BINARY_DIR}/test-models/demo)
+set(demo_hf ${CMAKE_SOURCE_DIR}/apps/demo/hf)
+add_test(NAME convert_demo_models
+         COMMAND sh -c "mkdir -p ${TAIHRI_DEMO_MODELS} && \
+                        ${taihri_cli} convert ${demo_hf} ${TAIHRI_DEMO_MODELS}/taihri-demo-f32.taihri --weights f32 && \
+                        ${taihri_cli} convert ${demo_hf} ${TAIHRI_DEMO_MODELS}/taihri-demo-q8.taihri --weights q8 && \
+                        ${taihri_cli} convert ${demo_hf} ${TAIHRI_DEMO_MODELS}/taihri-demo-q4.taihri --weights q4")
+set_tests_properties(convert_demo_models PROPERTIES FIXTURES_SETUP demo_models)
 # Scratch files of the tests live in the build tree (std::filesystem::temp_directory_path and
 # ::testing::TempDir both follow TMPDIR), so two builds testing at once on one machine cannot
 # overwrite each other's files.
@@ -49,6 +59,8 @@ foreach(area_dir ${test_areas})
   target_compile_definitions(${target} PRIVATE
     TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}"
     TAIHRI_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
+    TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}"
     TAIHRI_CLI="${taihri_cli}"
     TAIHRI_TINY_MODEL="${TAIHRI_TINY_MODEL}"
     TAIHRI_TINY_TAIHRI_MODEL="${TAIHRI_TINY_TAIHRI_MODEL}")
@@ -57,6 +69,8 @@ foreach(area_dir ${test_areas})
   set(extra_properties "")
   if(area IN_LIST areas_needing_models)
     set(extra_properties FIXTURES_REQUIRED tiny_models)
+  elseif(area STREQUAL "demo")
+    set(extra_properties FIXTURES_REQUIRED demo_models)
   endif()
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS ${area} ${extra_properties}

@@ -1,0 +1,191 @@
+// The shipped demo model (apps/demo/hf, trained by scripts/demo_model; converted by ctest's
+// convert_demo_models step) through the C++ runtime on the held-out synthetic set
+// (tests/data/synthetic-test): G-MPJPE per body-part configuration and 2D error for its f32, q8
+// and q4 conversions, each against the baseline that answers the training set's mean pose.
+// docs/demo-model.md has the table this test prints.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <stdexcept>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "taihri/evaluation.h"
+#include "taihri/keypoints.h"
+#include "taihri/session.h"
+
+namespace {
+
+using namespace taihri;
+
+const std::string kSet = std::string(TAIHRI_TEST_DATA_DIR) + "/synthetic-test";
+const std::string kDemo = TAIHRI_DEMO_DIR;
+const std::string kConverted = TAIHRI_DEMO_MODELS;
+
+struct Vec3 {
+  double x = 0, y = 0, z = 0;
+};
+
+struct LabelledImage {
+  std::string file;
+  Intrinsics intrinsics;
+  std::array<Vec3, kJointCount> joints_3d;
+  std::array<std::array<double, 2>, kJointCount> joints_2d;
+};
+
+std::vector<LabelledImage> read_labels() {
+  std::ifstream in(kSet + "/labels.json");
+  if (!in) throw std::runtime_error("cannot read " + kSet + "/labels.json");
+  nlohmann::json labels = nlohmann::json::parse(in);
+  std::vector<LabelledImage> out;
+  for (const auto& l : labels) {
+    LabelledImage s;
+    s.file = kSet + "/" + l.at("image").get<std::string>();
+    s.intrinsics = {l.at("fx").get<double>(), l.at("fy").get<double>(), l.at("cx").get<double>(),
+                    l.at("cy").get<double>()};
+    for (int j = 0; j < kJointCount; ++j) {
+      const auto& p = l.at("joints3d").at(size_t(j));
+      s.joints_3d[size_t(j)] = {p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>()};
+      const auto& q = l.at("joints2d").at(size_t(j));
+      s.joints_2d[size_t(j)] = {q.at(0).get<double>(), q.at(1).get<double>()};
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+// The baseline: the training set's mean 3D pose (camera frame, so at the mean depth) and its
+// mean 2D position as a fraction of the image, whatever the image shows.
+struct Baseline {
+  std::array<Vec3, kJointCount> pose_3d;
+  std::array<std::array<double, 2>, kJointCount> position_2d;
+};
+
+Baseline read_baseline() {
+  std::ifstream in(kSet + "/baseline.json");
+  if (!in) throw std::runtime_error("cannot read " + kSet + "/baseline.json");
+  nlohmann::json b = nlohmann::json::parse(in);
+  Baseline out;
+  for (int j = 0; j < kJointCount; ++j) {
+    const auto& p = b.at("mean_joints3d").at(size_t(j));
+    out.pose_3d[size_t(j)] = {p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>()};
+    const auto& q = b.at("mean_joints2d_fraction").at(size_t(j));
+    out.position_2d[size_t(j)] = {q.at(0).get<double>(), q.at(1).get<double>()};
+  }
+  return out;
+}
+
+double distance(const Vec3& a, const Vec3& b) { return std::hypot(a.x - b.x, a.y - b.y, a.z - b.z); }
+
+struct Errors {
+  double sum_3d_mm = 0, sum_2d_px = 0;
+  int64_t joints = 0;
+  double mpjpe() const { return sum_3d_mm / double(joints); }
+  double pixels() const { return sum_2d_px / double(joints); }
+};
+
+// One configuration's errors: the model's and the baseline's on the same joints.
+struct ConfigErrors {
+  Errors model, baseline;
+};
+
+cv::Mat read_rgb(const std::string& path) {
+  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  if (bgr.empty()) throw std::runtime_error("cannot read " + path);
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+// How many held-out images to run: all of them natively; emulated runs (qemu) set fewer.
+size_t image_budget(size_t available) {
+  const char* limit = std::getenv("TAIHRI_DEMO_TEST_IMAGES");
+  if (!limit) return available;
+  return std::min(available, size_t(std::strtoul(limit, nullptr, 10)));
+}
+
+// Per body-part configuration: the model's and the baseline's errors.
+std::map<std::string, ConfigErrors> evaluate(const std::string& format) {
+  const std::vector<LabelledImage> all = read_labels();
+  if (all.size() < 200) throw std::runtime_error("the held-out set has fewer than 200 images");
+  const std::vector<LabelledImage> images(all.begin(), all.begin() + ptrdiff_t(image_budget(all.size())));
+  const Baseline baseline = read_baseline();
+  auto session = Session::open(kConverted + "/taihri-demo-" + format + ".taihri");
+  std::map<std::string, ConfigErrors> configs;
+  for (const auto& image : images) {
+    cv::Mat rgb = read_rgb(image.file);
+    for (const auto& set : body_part_sets()) {
+      Request request;
+      request.image = {rgb.data, rgb.cols, rgb.rows, rgb.step[0], ImageLayout::kRgb8};
+      request.intrinsics = image.intrinsics;
+      for (int j : set.joints) request.joints.emplace_back(kJointNames[size_t(j)]);
+      Result result = session->run(request);
+      ConfigErrors& c = configs[std::string(set.name)];
+      for (size_t i = 0; i < set.joints.size(); ++i) {
+        const size_t j = size_t(set.joints[i]);
+        const Keypoint3D& p3 = result.keypoints.keypoints_3d.at(i);
+        const Keypoint2D& p2 = result.keypoints.keypoints_2d.at(i);
+        // The grammar makes every requested joint well formed; a missing one is a failure.
+        if (p3.name != kJointNames[j] || !p3.visible || !p2.visible) {
+          throw std::runtime_error(image.file + ": " + std::string(kJointNames[j]) + " is missing from " +
+                                   result.keypoints.raw_text);
+        }
+        c.model.sum_3d_mm += 1000 * distance({p3.x, p3.y, p3.z}, image.joints_3d[j]);
+        c.model.sum_2d_px += std::hypot(p2.u - image.joints_2d[j][0], p2.v - image.joints_2d[j][1]);
+        ++c.model.joints;
+        c.baseline.sum_3d_mm += 1000 * distance(baseline.pose_3d[j], image.joints_3d[j]);
+        c.baseline.sum_2d_px += std::hypot(baseline.position_2d[j][0] * rgb.cols - image.joints_2d[j][0],
+                                           baseline.position_2d[j][1] * rgb.rows - image.joints_2d[j][1]);
+        ++c.baseline.joints;
+      }
+    }
+  }
+  std::printf("%s, %zu held-out images: G-MPJPE mm (2D error px)\n", format.c_str(), images.size());
+  std::printf("%-10s %14s %14s\n", "config", "baseline", format.c_str());
+  for (const auto& [name, c] : configs) {
+    std::printf("%-10s %7.0f (%4.1f) %7.0f (%4.1f)\n", name.c_str(), c.baseline.mpjpe(), c.baseline.pixels(),
+                c.model.mpjpe(), c.model.pixels());
+  }
+  return configs;
+}
+
+class DemoModelFormat : public ::testing::TestWithParam<std::string> {};
+
+// The f32, q8 and q4 conversions, each its own test so that emulated runs stay within ctest's
+// per-test timeout and the three run in parallel.
+TEST_P(DemoModelFormat, BeatsTheMeanPoseBaselineTwiceOverInEveryConfiguration) {
+  const std::map<std::string, ConfigErrors> configs = evaluate(GetParam());
+  ASSERT_EQ(configs.size(), body_part_sets().size());
+  for (const auto& [name, c] : configs) {
+    EXPECT_LT(c.model.mpjpe(), c.baseline.mpjpe() / 2) << name;
+    EXPECT_LT(c.model.pixels(), c.baseline.pixels() / 2) << name;
+    RecordProperty(name + "_gmpjpe_mm", std::to_string(c.model.mpjpe()));
+    RecordProperty(name + "_error_2d_px", std::to_string(c.model.pixels()));
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Weights, DemoModelFormat, ::testing::Values("f32", "q8", "q4"),
+                         [](const auto& info) { return info.param; });
+
+std::vector<char> slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The README's model is what `taihri convert` makes of the shipped checkpoint today.
+TEST(DemoModel, ShippedFileIsTheConversionOfTheShippedCheckpoint) {
+  EXPECT_TRUE(slurp(kDemo + "/taihri-demo-q8.taihri") == slurp(kConverted + "/taihri-demo-q8.taihri"))
+      << "apps/demo/taihri-demo-q8.taihri is stale: reconvert apps/demo/hf (docs/demo-model.md)";
+}
+
+}  // namespace
