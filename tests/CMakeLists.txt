@@ -59,8 +59,6 @@ foreach(area_dir ${test_areas})
   target_compile_definitions(${target} PRIVATE
     TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}"
     TAIHRI_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
-    TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}"
     TAIHRI_CLI="${taihri_cli}"
     TAIHRI_TINY_MODEL="${TAIHRI_TINY_MODEL}"
     TAIHRI_TINY_TAIHRI_MODEL="${TAIHRI_TINY_TAIHRI_MODEL}")
@@ -71,6 +69,8 @@ foreach(area_dir ${test_areas})
     set(extra_properties FIXTURES_REQUIRED tiny_models)
   elseif(area STREQUAL "demo")
     set(extra_properties FIXTURES_REQUIRED demo_models)
+    target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
+                                                 TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}")
   endif()
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS ${area} ${extra_properties}
