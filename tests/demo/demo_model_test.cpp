@@ -86,11 +86,15 @@ Baseline read_baseline() {
 
 double distance(const Vec3& a, const Vec3& b) { return std::hypot(a.x - b.x, a.y - b.y, a.z - b.z); }
 
+// G-MPJPE over every requested joint; the 2D error over the joints inside the image only,
+// because TAIHRI's 2D bins are fractions of the image and cannot name a point outside it (a
+// perfect answer clipped to the border would already be 22 px off for the hips and knees of the
+// held-out set, 38% of which the camera's frame cuts off).
 struct Errors {
   double sum_3d_mm = 0, sum_2d_px = 0;
-  int64_t joints = 0;
+  int64_t joints = 0, joints_in_frame = 0;
   double mpjpe() const { return sum_3d_mm / double(joints); }
-  double pixels() const { return sum_2d_px / double(joints); }
+  double pixels() const { return sum_2d_px / double(joints_in_frame); }
 };
 
 // One configuration's errors: the model's and the baseline's on the same joints.
@@ -140,16 +144,22 @@ std::map<std::string, ConfigErrors> evaluate(const std::string& format) {
                                    result.keypoints.raw_text);
         }
         c.model.sum_3d_mm += 1000 * distance({p3.x, p3.y, p3.z}, image.joints_3d[j]);
-        c.model.sum_2d_px += std::hypot(p2.u - image.joints_2d[j][0], p2.v - image.joints_2d[j][1]);
-        ++c.model.joints;
         c.baseline.sum_3d_mm += 1000 * distance(baseline.pose_3d[j], image.joints_3d[j]);
-        c.baseline.sum_2d_px += std::hypot(baseline.position_2d[j][0] * rgb.cols - image.joints_2d[j][0],
-                                           baseline.position_2d[j][1] * rgb.rows - image.joints_2d[j][1]);
+        ++c.model.joints;
         ++c.baseline.joints;
+        const auto& [u, v] = image.joints_2d[j];
+        if (u >= 0 && u < rgb.cols && v >= 0 && v < rgb.rows) {
+          c.model.sum_2d_px += std::hypot(p2.u - u, p2.v - v);
+          c.baseline.sum_2d_px += std::hypot(baseline.position_2d[j][0] * rgb.cols - u,
+                                             baseline.position_2d[j][1] * rgb.rows - v);
+          ++c.model.joints_in_frame;
+          ++c.baseline.joints_in_frame;
+        }
       }
     }
   }
-  std::printf("%s, %zu held-out images: G-MPJPE mm (2D error px)\n", format.c_str(), images.size());
+  std::printf("%s, %zu held-out images: G-MPJPE mm (2D error px, joints in the frame)\n", format.c_str(),
+              images.size());
   std::printf("%-10s %14s %14s\n", "config", "baseline", format.c_str());
   for (const auto& [name, c] : configs) {
     std::printf("%-10s %7.0f (%4.1f) %7.0f (%4.1f)\n", name.c_str(), c.baseline.mpjpe(), c.baseline.pixels(),
