@@ -54,19 +54,25 @@ namespace {
 // Calls `fn(line_number, object)` for each non-blank line of a JSON-lines file.
 template <typename Fn>
 void for_each_json_line(const std::string& path, Fn fn) {
-  std::istringstream lines(json_io::read_text_file(path));
+  auto visit = [&fn](const std::string& where, const nlohmann::json& doc) {
+    if (!doc.is_object()) throw Error(where + ": not a JSON object");
+    if (!doc.contains("image") || !doc["image"].is_string()) {
+      throw Error(where + ": no \"image\" string");
+    }
+    fn(where, doc);
+  };
+  const std::string text = json_io::read_text_file(path);
+  // One indented object, as `taihri run --json` writes for a single image, is one record.
+  const nlohmann::json whole = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (whole.is_object()) return visit(path, whole);
+  std::istringstream lines(text);
   std::string line;
   int number = 0;
   while (std::getline(lines, line)) {
     ++number;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     const std::string where = path + ":" + std::to_string(number);
-    const nlohmann::json doc = json_io::parse(line, where);
-    if (!doc.is_object()) throw Error(where + ": not a JSON object");
-    if (!doc.contains("image") || !doc["image"].is_string()) {
-      throw Error(where + ": no \"image\" string");
-    }
-    fn(where, doc);
+    visit(where, json_io::parse(line, where));
   }
 }
 

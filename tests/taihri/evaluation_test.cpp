@@ -178,5 +178,21 @@ TEST(Evaluation, ReadsJsonLines) {
   EXPECT_THROW(read_ground_truth_jsonl("/nonexistent/gt.jsonl"), Error);
 }
 
+// `taihri run --json` writes one image's result as an indented object; eval takes it as it is.
+TEST(Evaluation, ReadsOneIndentedObjectAsOneRecord) {
+  const std::string pred_path = ::testing::TempDir() + "eval_pred_indented.json";
+  std::ofstream(pred_path) << "{\n  \"image\": \"a.png\",\n  \"keypoints_3d\": {\n    \"head\": [0, 0.03, 2.04]\n"
+                              "  }\n}\n";
+  const auto pred = read_predictions_jsonl(pred_path);
+  ASSERT_EQ(pred.size(), 1u);
+  EXPECT_EQ(pred[0].image, "a.png");
+  ASSERT_TRUE(pred[0].joints_3d.at(15));
+  EXPECT_DOUBLE_EQ((*pred[0].joints_3d.at(15))[2], 2.04);
+  std::ofstream(pred_path) << "[{\"image\": \"a.png\"}]\n";
+  EXPECT_THROW(read_predictions_jsonl(pred_path), Error);
+  std::ofstream(pred_path) << "{\n  \"image\": \"a.png\",\n";
+  EXPECT_THROW(read_predictions_jsonl(pred_path), Error);
+}
+
 }  // namespace
 }  // namespace taihri
