@@ -195,8 +195,9 @@ class JointCellHead(torch.nn.Module):
         return (weight * bce).sum() / weight.sum().clamp(min=1e-6)
 
     def loss(self, image_embeds, cells, grids, facing):
-        facing_bce = self.facing_loss(image_embeds, cells, grids, facing)
-        self.last_facing_loss = float(facing_bce)
+        return self.joint_loss(image_embeds, cells, grids) + self.facing_loss(image_embeds, cells, grids, facing)
+
+    def joint_loss(self, image_embeds, cells, grids):
         pred = self.proj(image_embeds).view(-1, self.joints, 6)
         neighbours, cells = cells, cells[cells[:, 7] == 1]
         presence = torch.zeros(pred.shape[:2])
@@ -206,7 +207,7 @@ class JointCellHead(torch.nn.Module):
         bce = torch.nn.functional.binary_cross_entropy_with_logits(pred[..., 0], presence,
                                                                    pos_weight=torch.tensor(8.0))
         if len(cells) == 0:
-            return bce + facing_bce
+            return bce
         # Each joint also competes across its image's tokens, which is what the decoder's choice is.
         offsets = token_offsets(grids)
         image = np.searchsorted(offsets, cells[:, 0], side="right") - 1
@@ -221,7 +222,7 @@ class JointCellHead(torch.nn.Module):
         around = torch.from_numpy(neighbours[:, 0].astype(np.int64))
         around_joint = torch.from_numpy(neighbours[:, 1].astype(np.int64))
         where = torch.from_numpy(neighbours[:, 2:7]).float()
-        return bce + token_ce + 5.0 * (pred[around, around_joint, 1:] - where).abs().mean() + facing_bce
+        return bce + token_ce + 5.0 * (pred[around, around_joint, 1:] - where).abs().mean()
 
 
 def use_linear_patch_embed(model):
@@ -286,11 +287,12 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         index += args.vision_batch
         pixels, grids, cells, facing = collate_vision(images)
         embeds, _ = model.model.visual(pixels, grids)
-        loss = cell_head.loss(embeds, cells, grids, facing)
+        facing_loss = cell_head.facing_loss(embeds, cells, grids, facing)
+        loss = cell_head.joint_loss(embeds, cells, grids) + facing_loss
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
         step += 1
         losses.append(loss.item())
-        facing_losses.append(cell_head.last_facing_loss)
+        facing_losses.append(facing_loss.item())
         if step % 50 == 0:
             record = {"vision_step": step, "vision_minutes": round((time.time() - start) / 60, 2),
                       "cell_loss": round(float(np.mean(losses)), 4),
