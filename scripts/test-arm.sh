@@ -124,8 +124,10 @@ expected_features() {
 }
 
 # The demo model's held-out test runs 2,400 requests natively; emulated, a slice of the images
-# shows the same thing on each ARM path in a fraction of the time.
-export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-12}"
+# shows that each ARM path reads the model right. Emulation costs about 10 s per image for q8
+# and 28 s for f32 on cortex-a53 (with the other core busy), and 12 images overran the
+# timeout in CI, so 3 images (the test has its own 600 s timeout, tests/CMakeLists.txt).
+export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-3}"
 failed=()
 for cpu in "${CPUS[@]}"; do
   phase "ctest under qemu-aarch64 -cpu $cpu"

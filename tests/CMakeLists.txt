@@ -68,7 +68,9 @@ foreach(area_dir ${test_areas})
   if(area IN_LIST areas_needing_models)
     set(extra_properties FIXTURES_REQUIRED tiny_models)
   elseif(area STREQUAL "demo")
-    set(extra_properties FIXTURES_REQUIRED demo_models)
+    # Its own timeout, so that emulated runs (scripts/test-arm.sh gives every other test 180 s)
+    # can run the f32 model's slow emulated path on a few images; natively it takes 15 s.
+    set(extra_properties FIXTURES_REQUIRED demo_models TIMEOUT 600)
     target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
                                                  TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}")
   endif()

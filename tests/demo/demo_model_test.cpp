@@ -182,7 +182,7 @@ Evaluation evaluate(const std::string& format) {
 constexpr double kGmpjpeFactor = 2.0;
 constexpr double k2dFactor = 1.8;
 // On a subset (TAIHRI_DEMO_TEST_IMAGES, the emulated ISA runs) the ratios swing too much to hold
-// those bounds (1.6-3.8x on 12 or 40 images); beating the baseline at all still catches a kernel
+// those bounds (1.5-4.3x on 3 to 40 images); beating the baseline at all still catches a kernel
 // path that reads the model wrong, which answers worse than the baseline.
 constexpr double kSubsetFactor = 1.0;
 
