@@ -476,7 +476,11 @@ def _sample_intrinsics(rng) -> tuple[float, int, int, float, float]:
     return f, width, height, cx, cy
 
 
-def _place_person(rng, positions: np.ndarray, floor_y: float):
+# Share of people yawed near the camera (the rest are yawed uniformly).
+FACING_SHARE = 0.6
+
+
+def _place_person(rng, positions: np.ndarray, floor_y: float, facing_share: float = FACING_SHARE):
     """Camera pose and intrinsics: returns (camera, body-to-camera rotation, translation).
 
     Redraws until the joints lie in the interaction volume, at least six project into the frame
@@ -488,7 +492,7 @@ def _place_person(rng, positions: np.ndarray, floor_y: float):
         u = cx + width * np.clip(rng.normal(0, 0.2), -0.55, 0.55)
         v = cy + height * np.clip(rng.normal(0, 0.2), -0.55, 0.55)
         tilt = _rot(2, rng.uniform(-10, 10)) @ _rot(0, rng.uniform(-25, 25))
-        yaw = np.clip(rng.normal(0, 25), -60, 60) if rng.random() < 0.6 else rng.uniform(-180, 180)
+        yaw = np.clip(rng.normal(0, 25), -60, 60) if rng.random() < facing_share else rng.uniform(-180, 180)
         target_cam = depth * np.array([(u - cx) / f, (v - cy) / f, 1.0])
         target_level = tilt.T @ target_cam  # in the gravity-aligned camera frame (y down)
         # yaw 0 faces the camera along the horizontal line of sight to the target.
@@ -822,11 +826,12 @@ def _rngs(seed: int, split: str, index: int) -> tuple[np.random.Generator, np.ra
 
 
 def make_sample(seed: int, split: str, index: int, *, unified_focal: float | None = None,
-                native: bool = False) -> Sample:
+                native: bool = False, facing_share: float = FACING_SHARE) -> Sample:
     """Sample `index` of `split`; a pure function of (seed, split, index).
 
     unified_focal=U renders the scene focal-unified to focal length U (small images); native=True
-    (or neither) renders the camera's own image. joints3d is the same in both modes."""
+    (or neither) renders the camera's own image. joints3d is the same in both modes. A
+    facing_share under FACING_SHARE shows more people from behind (a training-only skew)."""
     if unified_focal is not None and native:
         raise ValueError("choose unified_focal or native, not both")
     if unified_focal is not None and not unified_focal > 0:
@@ -837,7 +842,7 @@ def make_sample(seed: int, split: str, index: int, *, unified_focal: float | Non
     angles = sample_pose(rng, family)
     positions, rotations = forward_kinematics(person.offsets, angles)
     floor_y = _vertical_extent(person, positions, rotations)[0]
-    camera, rotation, translation = _place_person(rng, positions, floor_y)
+    camera, rotation, translation = _place_person(rng, positions, floor_y, facing_share)
     joints3d = positions @ rotation.T + translation
     scene = _sample_scene(rng, camera, joints3d)
 

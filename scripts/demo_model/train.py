@@ -19,7 +19,7 @@ import torch
 
 import synth
 from build_tokenizer import ByteTokenizer, build as build_tokenizer_json
-from export_hf import export_hf
+from export_hf import export_hf, load_hf
 from processor import preprocess
 from qwen3vl_torch import Qwen3VL, Qwen3VLConfig
 from tasks import ChatEncoder, answer_text, sample_request, NUM_BINS
@@ -78,9 +78,9 @@ PREPROCESSOR = {
 }
 
 
-def training_example(encoder, seed, split, index):
+def training_example(encoder, seed, split, index, facing_share=synth.FACING_SHARE):
     """One chat: rendered image -> pixel rows, ids, scored-position mask, the answer's joints."""
-    sample = synth.make_sample(seed, split, index, unified_focal=UNIFIED_FOCAL)
+    sample = synth.make_sample(seed, split, index, unified_focal=UNIFIED_FOCAL, facing_share=facing_share)
     rng = np.random.default_rng([seed, index, 7 if split == "train" else 11])
     prompt, joints = sample_request(rng)
     height, width = sample.image.shape[:2]
@@ -271,7 +271,8 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
     cosine schedule from --vision-lr, so that the decoder later reads features that already
     localise joints. Its
     images are indexes 10,000,000 + first_image on of the "vision" split (--extra-images draws
-    from 0 on), so resumed phases never repeat an image."""
+    from 0 on), so resumed phases never repeat an image. For its first --head-minutes only the
+    head learns, so that a fresh head (--init-from) does not send noise into a trained tower."""
     val = [vision_example(args.seed + 1, i) for i in range(96)]
     start, step, index = time.time(), 0, first_image
     last_save = start
@@ -283,10 +284,12 @@ def train_vision(model, cell_head, optimizer, args, log, save, first_image):
         if time.time() - last_save > args.checkpoint_minutes * 60:
             save(index)
             last_save = time.time()
-        images = [vision_example(args.seed, 10_000_000 + index + i) for i in range(args.vision_batch)]
+        images = [vision_example(args.seed, 10_000_000 + index + i, args.vision_facing_share)
+                  for i in range(args.vision_batch)]
         index += args.vision_batch
         pixels, grids, cells, facing = collate_vision(images)
-        embeds, _ = model.model.visual(pixels, grids)
+        with torch.set_grad_enabled(time.time() - start >= args.head_minutes * 60):
+            embeds, _ = model.model.visual(pixels, grids)
         facing_loss = cell_head.facing_loss(embeds, cells, grids, facing)
         loss = cell_head.joint_loss(embeds, cells, grids) + facing_loss
         optimizer_step(optimizer, loss, list(model.parameters()) + list(cell_head.parameters()))
@@ -321,10 +324,10 @@ class VisionTap:
         self.image_embeds = output[0]
 
 
-def vision_example(seed, index):
+def vision_example(seed, index, facing_share=synth.FACING_SHARE):
     """An image for the joint-cell head alone: the vision tower learns from many more images per
     step than the decoder reads, for a quarter of the step's time."""
-    sample = synth.make_sample(seed, "vision", index, unified_focal=UNIFIED_FOCAL)
+    sample = synth.make_sample(seed, "vision", index, unified_focal=UNIFIED_FOCAL, facing_share=facing_share)
     pixels, grid = preprocess(sample.image, min_pixels=TASK_MIN_PIXELS, max_pixels=TASK_MAX_PIXELS)
     return {"pixels": pixels, "grid": grid, "cells": joint_cells(sample, grid),
             "facing": facing_target(sample.joints3d)}
@@ -494,6 +497,16 @@ def main():
                         help="first train the vision tower and joint-cell head alone for this long")
     parser.add_argument("--vision-batch", type=int, default=64)
     parser.add_argument("--vision-lr", type=float, default=1e-3)
+    parser.add_argument("--facing-share", type=float, default=synth.FACING_SHARE,
+                        help="share of the training chats' people yawed near the camera (the rest uniformly)")
+    parser.add_argument("--vision-facing-share", type=float, default=synth.FACING_SHARE,
+                        help="the same for the vision phase's images")
+    parser.add_argument("--head-minutes", type=float, default=0.0,
+                        help="the vision phase's first minutes train the joint-cell head alone")
+    parser.add_argument("--init-from", help="start from the weights of an exported Hugging Face folder "
+                        "(a fresh joint-cell head and optimizer)")
+    parser.add_argument("--first-example", type=int, default=0,
+                        help="first index of the chats and images drawn, to continue a run that left no checkpoint")
     parser.add_argument("--fresh-schedule", action="store_true",
                         help="on --resume, start a new warm-up and cosine over the remaining minutes")
     parser.add_argument("--extra-images", type=int, default=48,
@@ -516,7 +529,12 @@ def main():
     tap = VisionTap(model)
 
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
-    step, trained_s, index, extra_index, vision_images = 0, 0.0, 0, 0, 0
+    step, trained_s = 0, 0.0
+    index = extra_index = vision_images = args.first_example
+    if args.init_from:
+        if args.resume:
+            parser.error("--init-from starts a new run: drop --resume")
+        model.load_state_dict(load_hf(args.init_from).state_dict())
     if args.resume and os.path.exists(ckpt_path):
         state = torch.load(ckpt_path)
         model.load_state_dict(state["model"])
@@ -561,7 +579,8 @@ def main():
     model.train()
     while trained_s < budget_s:
         t0 = time.time()
-        examples = [training_example(encoder, args.seed, "train", index + i) for i in range(args.batch)]
+        examples = [training_example(encoder, args.seed, "train", index + i, args.facing_share)
+                    for i in range(args.batch)]
         index += args.batch
         data_s = time.time() - t0
         lr = learning_rate((trained_s - schedule_start) / (budget_s - schedule_start), args.lr)
