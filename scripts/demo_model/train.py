@@ -531,9 +531,9 @@ def main():
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
     step, trained_s = 0, 0.0
     index = extra_index = vision_images = args.first_example
+    if args.resume and (args.init_from or args.first_example):
+        parser.error("--resume continues the checkpoint's weights and counters: drop --init-from and --first-example")
     if args.init_from:
-        if args.resume:
-            parser.error("--init-from starts a new run: drop --resume")
         model.load_state_dict(load_hf(args.init_from).state_dict())
     if args.resume and os.path.exists(ckpt_path):
         state = torch.load(ckpt_path)
