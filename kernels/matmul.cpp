@@ -61,16 +61,29 @@ PackedWeight PackedWeight::quantize(WeightFormat format, const float* w, int64_t
   throw Error("PackedWeight::quantize: unknown format");
 }
 
-void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K) {
+void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K, ThreadPool* pool) {
   M_ = M;
   K_ = K;
-  const size_t blocks = size_t(q_blocks(K));
-  if (q_.size() < size_t(M) * blocks * kQBlock) q_.resize(size_t(M) * blocks * kQBlock);
-  if (d_.size() < size_t(M) * blocks) {
-    d_.resize(size_t(M) * blocks);
-    sum_.resize(size_t(M) * blocks);
+  const int64_t blocks = q_blocks(K);
+  if (q_.size() < size_t(M * blocks * kQBlock)) q_.resize(size_t(M * blocks * kQBlock));
+  if (d_.size() < size_t(M * blocks)) {
+    d_.resize(size_t(M * blocks));
+    sum_.resize(size_t(M * blocks));
   }
-  active_kernels().quantize(x, M, K, q_.data(), d_.data(), sum_.data());
+  const QuantizeFn quantize_rows = active_kernels().quantize;
+  // Single-threaded, quantizing a 512 x 2048 prefill input took about 7% of a two-thread q8 GEMM
+  // over it; a decode row is cheaper than waking the pool.
+  constexpr int64_t kRowsPerTask = 16;
+  const int64_t tasks = (M + kRowsPerTask - 1) / kRowsPerTask;
+  if (!pool || pool->size() == 1 || tasks < 2) {
+    quantize_rows(x, M, K, q_.data(), d_.data(), sum_.data());
+    return;
+  }
+  pool->parallel_for(tasks, [&](int64_t t) {
+    const int64_t m0 = t * kRowsPerTask, rows = std::min(kRowsPerTask, M - m0);
+    quantize_rows(x + m0 * K, rows, K, q_.data() + m0 * blocks * kQBlock, d_.data() + m0 * blocks,
+                  sum_.data() + m0 * blocks);
+  });
 }
 
 namespace {
@@ -317,9 +330,9 @@ void run_row_groups(const PreparedActivations& a, const PackedWeight& w, std::sp
 }
 
 // f32 activations quantized into a per-thread buffer, for the f32-input entry points.
-const QuantizedActivations& quantized_scratch(const float* x, int64_t M, int64_t K) {
+const QuantizedActivations& quantized_scratch(const float* x, int64_t M, int64_t K, ThreadPool* pool) {
   thread_local QuantizedActivations scratch;
-  scratch.quantize(x, M, K);
+  scratch.quantize(x, M, K, pool);
   return scratch;
 }
 
@@ -329,7 +342,7 @@ void matmul(const float* x, int64_t M, int64_t K, const PackedWeight& w, float* 
             const Epilogue& epilogue, ThreadPool* pool) {
   check_cols(K, w);
   if (M <= 0) return;
-  if (is_quantized(w.format())) matmul(quantized_scratch(x, M, K), w, y, epilogue, pool);
+  if (is_quantized(w.format())) matmul(quantized_scratch(x, M, K, pool), w, y, epilogue, pool);
   else run(prepared_float(x, M, K, w), w, y, epilogue, pool);
 }
 
@@ -337,7 +350,7 @@ void matmul_row_groups(const float* x, int64_t M, int64_t K, const PackedWeight&
                        std::span<const int64_t> groups, float* y, ThreadPool* pool) {
   check_cols(K, w);
   if (M <= 0 || groups.empty()) return;
-  if (is_quantized(w.format())) matmul_row_groups(quantized_scratch(x, M, K), w, groups, y, pool);
+  if (is_quantized(w.format())) matmul_row_groups(quantized_scratch(x, M, K, pool), w, groups, y, pool);
   else run_row_groups(prepared_float(x, M, K, w), w, groups, y, pool);
 }
 

@@ -47,9 +47,10 @@ class PackedWeight {
 // x [M, K] quantized to int8 per row and block of 32 (scale = max|x| / 127, round to nearest
 // even), with each block's sum. Quantize once and reuse it for every weight reading the same
 // input (q, k and v; gate and up). Storage only grows, so a reused object stops allocating.
+// With a pool, many rows are split over its threads (rows are independent: the same bytes).
 class QuantizedActivations {
  public:
-  void quantize(const float* x, int64_t M, int64_t K);
+  void quantize(const float* x, int64_t M, int64_t K, ThreadPool* pool = nullptr);
   int64_t rows() const { return M_; }
   int64_t cols() const { return K_; }
   int64_t blocks() const { return q_blocks(K_); }

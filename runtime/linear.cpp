@@ -16,9 +16,9 @@ void LinearInput::set(const float* x, int64_t rows, int64_t cols) {
   quantized_ = false;
 }
 
-const kernels::QuantizedActivations& LinearInput::quantized() {
+const kernels::QuantizedActivations& LinearInput::quantized(kernels::ThreadPool* pool) {
   if (!quantized_) {
-    q_.quantize(x_, rows_, cols_);
+    q_.quantize(x_, rows_, cols_, pool);
     quantized_ = true;
   }
   return q_;
@@ -69,7 +69,7 @@ void Linear::run(LinearInput& x, float* y, kernels::ThreadPool* pool,
   }
   const kernels::Epilogue epilogue{bias_, act, nullptr};
   if (integer_packed()) {
-    kernels::matmul(x.quantized(), packed_, y, epilogue, pool);
+    kernels::matmul(x.quantized(pool), packed_, y, epilogue, pool);
   } else {
     kernels::matmul(x.data(), x.rows(), in_, packed_, y, epilogue, pool);
   }
@@ -104,7 +104,7 @@ void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
     return;
   }
   rows.resize(groups.size() * kGroupRows);
-  if (integer_packed()) kernels::matmul_row_groups(x.quantized(), packed_, groups, rows.data(), pool);
+  if (integer_packed()) kernels::matmul_row_groups(x.quantized(pool), packed_, groups, rows.data(), pool);
   else kernels::matmul_row_groups(x.data(), 1, in_, packed_, groups, rows.data(), pool);
   for (size_t i = 0; i < ids.size(); ++i) {
     const int64_t g = int64_t(std::lower_bound(groups.begin(), groups.end(), ids[i] / kGroupRows) - groups.begin());
@@ -130,7 +130,7 @@ void Linear::run_together(LinearInput& x, std::span<const Output> outputs, kerne
   for (size_t i = 0; i < outputs.size(); ++i) {
     products[i] = {&outputs[i].layer->packed_, outputs[i].y, {outputs[i].layer->bias_, kernels::Activation::None, nullptr}};
   }
-  kernels::matmul_many(x.quantized(), std::span(products, outputs.size()), pool);
+  kernels::matmul_many(x.quantized(pool), std::span(products, outputs.size()), pool);
 }
 
 bool Linear::fuses_silu_mul(const Linear& gate, const Linear& up) {
@@ -144,7 +144,7 @@ void Linear::run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, 
     throw Error("gate and up layers of different shapes");
   }
   if (fuses_silu_mul(gate, up)) {
-    kernels::matmul_silu_mul(x.quantized(), gate.packed_, up.packed_, gate.bias_, up.bias_, y, pool);
+    kernels::matmul_silu_mul(x.quantized(pool), gate.packed_, up.packed_, gate.bias_, up.bias_, y, pool);
     return;
   }
   if (!scratch) throw Error("the unfused SiLU(gate)*up needs a scratch buffer");

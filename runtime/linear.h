@@ -22,7 +22,7 @@ class LinearInput {
   const float* data() const { return x_; }
   int64_t rows() const { return rows_; }
   int64_t cols() const { return cols_; }
-  const kernels::QuantizedActivations& quantized();
+  const kernels::QuantizedActivations& quantized(kernels::ThreadPool* pool);
 
  private:
   const float* x_ = nullptr;

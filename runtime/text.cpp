@@ -8,6 +8,7 @@
 
 #include "kernels/ops.h"
 #include "kernels/thread_pool.h"
+#include "runtime/row_chunks.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -323,17 +324,19 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   float* v = at_least(buffers_.v, n * kv_dim_);
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
   Linear::run_together(normed, qkv, pool_);
-  kernels::rmsnorm(q, layer.q_norm, q, n * heads, hd, eps);
-  kernels::rmsnorm(k, layer.k_norm, k, n * kv_heads, hd, eps);
-  // apply_rotary_pos_emb.
-  for (int64_t i = 0; i < n; ++i) {
-    for (int64_t h = 0; h < heads; ++h) {
-      kernels::rope_rotate_half(q + i * q_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+  for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+    kernels::rmsnorm(q + r0 * q_dim_, layer.q_norm, q + r0 * q_dim_, (r1 - r0) * heads, hd, eps);
+    kernels::rmsnorm(k + r0 * kv_dim_, layer.k_norm, k + r0 * kv_dim_, (r1 - r0) * kv_heads, hd, eps);
+    // apply_rotary_pos_emb.
+    for (int64_t i = r0; i < r1; ++i) {
+      for (int64_t h = 0; h < heads; ++h) {
+        kernels::rope_rotate_half(q + i * q_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+      }
+      for (int64_t h = 0; h < kv_heads; ++h) {
+        kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
+      }
     }
-    for (int64_t h = 0; h < kv_heads; ++h) {
-      kernels::rope_rotate_half(k + i * kv_dim_ + h * hd, cos + i * hd, sin + i * hd, hd);
-    }
-  }
+  });
   const size_t first_head = size_t(index * kv_heads);
   for (int64_t g = 0; g < kv_heads; ++g) {
     if (f16) {
@@ -397,16 +400,22 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
-    kernels::rmsnorm(hidden, layer.input_norm, normed, n, d, eps);
+    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+      kernels::rmsnorm(hidden + r0 * d, layer.input_norm, normed + r0 * d, r1 - r0, d, eps);
+    });
     b.normed_in.set(normed, n, d);
     attention(layer, int64_t(l), b.normed_in, n, cos, sin, branch);
-    kernels::add_inplace(hidden, branch, n * d);
-    kernels::rmsnorm(hidden, layer.post_norm, normed, n, d, eps);
+    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+      kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
+      kernels::rmsnorm(hidden + r0 * d, layer.post_norm, normed + r0 * d, r1 - r0, d, eps);
+    });
     b.normed_in.set(normed, n, d);
     Linear::run_silu_mul(b.normed_in, layer.gate_proj, layer.up_proj, gate, up, pool_);
     b.inner_in.set(gate, n, inter);
     layer.down_proj.run(b.inner_in, branch, pool_);
-    kernels::add_inplace(hidden, branch, n * d);
+    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+      kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
+    });
     if (trace) trace->layer_out.emplace_back(hidden, hidden + n * d);
     // Qwen3VLTextModel._deepstack_process: feature l added at the image positions after layer l.
     if (image && l < image->deepstack.size()) {

@@ -12,6 +12,7 @@
 #include "kernels/formats.h"
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
+#include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
 namespace taihri::kernels {
@@ -155,6 +156,26 @@ TEST(ActivationQuantization, EveryIsaMatchesGeneric) {
     }
   }
   set_isa(saved);
+}
+
+// Rows split over a pool give the bytes of one call over all rows, for row counts that leave a
+// ragged last task and for a reused object that shrinks.
+TEST(ActivationQuantization, ThreadedRowsMatchOneCall) {
+  ThreadPool pool(3);
+  QuantizedActivations threaded;
+  for (int64_t M : {1, 2, 17, 33, 100, 5}) {
+    for (int64_t K : {31, 64, 100}) {
+      std::vector<float> x = sample(size_t(M * K), true, uint32_t(M * 1000 + K));
+      QuantizedActivations ref;
+      ref.quantize(x.data(), M, K);
+      threaded.quantize(x.data(), M, K, &pool);
+      const int64_t blocks = ref.blocks();
+      ASSERT_EQ(threaded.rows(), M);
+      ASSERT_EQ(0, std::memcmp(threaded.q(), ref.q(), size_t(M * blocks * kQBlock))) << M << "x" << K;
+      ASSERT_EQ(0, std::memcmp(threaded.scales(), ref.scales(), size_t(M * blocks) * 4)) << M << "x" << K;
+      ASSERT_EQ(0, std::memcmp(threaded.sums(), ref.sums(), size_t(M * blocks) * 4)) << M << "x" << K;
+    }
+  }
 }
 
 }  // namespace
