@@ -71,8 +71,8 @@ void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K, Thread
     sum_.resize(size_t(M * blocks));
   }
   const QuantizeFn quantize_rows = active_kernels().quantize;
-  // Single-threaded, quantizing a 512 x 2048 prefill input took about 7% of a two-thread q8 GEMM
-  // over it; a decode row is cheaper than waking the pool.
+  // On one thread, quantizing a 512 x 2048 input made the two-thread q8 GEMM 2048 -> 2048 over it
+  // 8-12% slower (docs/kernels.md); a decode row is cheaper than waking the pool.
   constexpr int64_t kRowsPerTask = 16;
   const int64_t tasks = (M + kRowsPerTask - 1) / kRowsPerTask;
   if (!pool || pool->size() == 1 || tasks < 2) {

@@ -175,12 +175,10 @@ Evaluation evaluate(const std::string& format) {
   return evaluation;
 }
 
-// How many times better than the baseline the model must be on the whole set. Issue #10 asks for
-// 2 in both; the shipped model reaches it in G-MPJPE everywhere and in 2D everywhere but the
-// left arm, which is 1.97x (it swaps the arms of half the people seen from behind,
-// docs/demo-model.md), so the 2D bound guards that level until a model reaches 2.
+// How many times better than the baseline the model must be on the whole set, in G-MPJPE and in
+// 2D error: issue #10 asks for 2 in both.
 constexpr double kGmpjpeFactor = 2.0;
-constexpr double k2dFactor = 1.95;
+constexpr double k2dFactor = 2.0;
 // On a subset (TAIHRI_DEMO_TEST_IMAGES, the emulated ISA runs) the ratios swing too much to hold
 // those bounds (1.5-4.3x on 3 to 40 images); beating the baseline at all still catches a kernel
 // path that reads the model wrong, which answers worse than the baseline.
