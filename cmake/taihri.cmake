@@ -23,6 +23,11 @@ function(taihri_warnings target)
   if(TAIHRI_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(TAIHRI_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # With the sanitizers' instrumentation at -O1, GCC 12 flags libstdc++'s own std::function
+    # moves inside std::regex (tests/grammar/oracle.cpp) as maybe-uninitialized.
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endfunction()
 
 # Debian ships OpenCVConfig.cmake only with the all-modules libopencv-dev, so find the three

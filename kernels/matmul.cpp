@@ -90,9 +90,11 @@ namespace {
 
 bool is_quantized(WeightFormat f) { return f == WeightFormat::Q8_0 || f == WeightFormat::Q4_0; }
 
-// Rows of activations handled per task in GEMM: big enough that a task's weight tile is reused
-// from L1/L2 many times, small enough that its activations stay in L2.
-constexpr int64_t kGemmRowChunk = 64;
+// Rows of activations handled per task in GEMM: each task streams its tile of 32 weight rows
+// from L2 once per 4 of its rows, and the whole weight is read from L3 or DRAM once per chunk.
+// At M = 512, 256 rows made two-thread q8 GEMMs 3-10% faster than 64 and q4 ones no slower
+// (docs/kernels.md, session 8).
+constexpr int64_t kGemmRowChunk = 256;
 
 void apply_activation(Activation act, float* v, int64_t n) {
   switch (act) {

@@ -6,6 +6,8 @@
 #include <string>
 #include <utility>
 
+#include "taihri/error.h"
+
 namespace taihri::kernels {
 namespace {
 
@@ -22,6 +24,9 @@ void cpu_relax() {
 // Spin iterations before a worker sleeps: about 50-100 us, longer than the gap between two
 // matmuls of one decode step, short enough not to burn a core that others need.
 constexpr int kSpinIterations = 20000;
+
+// Low half of a claim word whose job takes no more claims: no task index reaches it.
+constexpr uint64_t kClaimClosed = 0xFFFFFFFFu;
 
 }  // namespace
 
@@ -56,8 +61,9 @@ void ThreadPool::work_on(uint32_t generation) {
   for (;;) {
     if (uint32_t(c >> 32) != generation) break;
     const int64_t task = int64_t(c & 0xFFFFFFFFu);
-    // job_n_ is only read once the claim word proved job `generation` is still running.
-    if (task >= job_n_.load(std::memory_order_relaxed)) break;
+    // Acquire: seeing a later job's job_n_ implies seeing the closed word (run()), so the
+    // claim below fails instead of taking that job's task through this job's word.
+    if (task >= job_n_.load(std::memory_order_acquire)) break;
     if (!claim_.compare_exchange_weak(c, c + 1, std::memory_order_acq_rel)) continue;
     job_fn_(job_ctx_, task);
     done_.fetch_add(1, std::memory_order_release);
@@ -91,10 +97,16 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
     for (int64_t i = 0; i < n; ++i) fn(ctx, i);
     return;
   }
+  if (n >= int64_t(kClaimClosed)) throw Error("ThreadPool: " + std::to_string(n) + " tasks in one job");
   const uint32_t generation = generation_.load(std::memory_order_relaxed) + 1;
+  // A worker still leaving the last job may hold its spent claim word (every task claimed). Were
+  // it to read this job's larger job_n_ while that word still stood, its claim would succeed and
+  // run a task of this job twice, and done_ would overshoot n forever. Closing the word first,
+  // and publishing job_n_ with release, makes such a claim fail.
+  claim_.store((uint64_t(generation - 1) << 32) | kClaimClosed, std::memory_order_relaxed);
   job_fn_ = fn;
   job_ctx_ = ctx;
-  job_n_.store(n, std::memory_order_relaxed);
+  job_n_.store(n, std::memory_order_release);
   done_.store(0, std::memory_order_relaxed);
   claim_.store(uint64_t(generation) << 32, std::memory_order_release);
   generation_.store(generation, std::memory_order_release);

@@ -26,8 +26,8 @@ class ThreadPool {
 
   int size() const { return int(workers_.size()) + 1; }
 
-  // Calls fn(task) once for every task in [0, n) and returns when all have finished. Called
-  // from inside a task it runs the tasks serially on that thread.
+  // Calls fn(task) once for every task in [0, n) (n < 2^32 - 1, else taihri::Error) and returns
+  // when all have finished. Called from inside a task it runs the tasks serially on that thread.
   template <class Fn>
   void parallel_for(int64_t n, Fn&& fn) {
     using F = std::remove_reference_t<Fn>;

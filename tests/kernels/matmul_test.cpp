@@ -3,9 +3,14 @@
 // double-precision reference, on awkward shapes (M = 1..7 and 64, K off the block, ragged N).
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
+#include <thread>
 #include <vector>
 
 #include "kernels/dispatch.h"
@@ -355,6 +360,34 @@ TEST(ThreadPool, RunsEveryTaskOnceAndNests) {
     for (auto& h : hits) EXPECT_EQ(h.load(), 1);
   }
   EXPECT_GE(physical_core_count(), 1);
+}
+
+// Back-to-back jobs of growing size: a worker still leaving job G must not take task n_G of job
+// G + 1 through G's spent claim word (it did, and the extra completion made run() wait forever).
+// A watchdog turns a hang into a failure.
+TEST(ThreadPool, BackToBackJobsOfGrowingSize) {
+  std::atomic<bool> finished{false}, wrong{false};
+  std::thread stress([&] {
+    ThreadPool pool(2);
+    std::vector<std::atomic<int>> hits(16);
+    for (int round = 0; round < 100000 && !wrong; ++round) {
+      for (int64_t n : {2, 16}) {
+        for (auto& h : hits) h.store(0, std::memory_order_relaxed);
+        pool.parallel_for(n, [&](int64_t i) { hits[size_t(i)].fetch_add(1, std::memory_order_relaxed); });
+        for (int64_t i = 0; i < 16; ++i) {
+          if (hits[size_t(i)].load() != (i < n ? 1 : 0)) wrong = true;
+        }
+      }
+    }
+    finished = true;
+  });
+  for (int s = 0; s < 600 && !finished; ++s) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  if (!finished) {
+    std::fprintf(stderr, "ThreadPool.BackToBackJobsOfGrowingSize: parallel_for hung\n");
+    std::abort();
+  }
+  stress.join();
+  EXPECT_FALSE(wrong) << "a task ran twice, or in the wrong job";
 }
 
 }  // namespace
