@@ -72,16 +72,9 @@ void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K, Thread
   }
   const QuantizeFn quantize_rows = active_kernels().quantize;
   // On one thread, quantizing a 512 x 2048 input made the two-thread q8 GEMM 2048 -> 2048 over it
-  // 8-12% slower (docs/kernels.md); a decode row is cheaper than waking the pool.
-  constexpr int64_t kRowsPerTask = 16;
-  const int64_t tasks = (M + kRowsPerTask - 1) / kRowsPerTask;
-  if (!pool || pool->size() == 1 || tasks < 2) {
-    quantize_rows(x, M, K, q_.data(), d_.data(), sum_.data());
-    return;
-  }
-  pool->parallel_for(tasks, [&](int64_t t) {
-    const int64_t m0 = t * kRowsPerTask, rows = std::min(kRowsPerTask, M - m0);
-    quantize_rows(x + m0 * K, rows, K, q_.data() + m0 * blocks * kQBlock, d_.data() + m0 * blocks,
+  // 8-12% slower (docs/kernels.md).
+  for_row_chunks(pool, M, [&](int64_t m0, int64_t m1) {
+    quantize_rows(x + m0 * K, m1 - m0, K, q_.data() + m0 * blocks * kQBlock, d_.data() + m0 * blocks,
                   sum_.data() + m0 * blocks);
   });
 }

@@ -56,4 +56,22 @@ class ThreadPool {
   std::atomic<bool> stop_{false};
 };
 
+// Calls fn(r0, r1) over disjoint ranges of up to 32 rows covering [0, rows), on the pool: the
+// row-wise work of a many-row pass (activation quantization, norms, RoPE, residual adds) between
+// its threaded matmuls. One call on this thread without a pool or for a single range (a decode
+// step is cheaper than waking the pool).
+template <class Fn>
+void for_row_chunks(ThreadPool* pool, int64_t rows, Fn&& fn) {
+  constexpr int64_t kRowsPerTask = 32;
+  const int64_t tasks = (rows + kRowsPerTask - 1) / kRowsPerTask;
+  if (!pool || pool->size() == 1 || tasks < 2) {
+    fn(int64_t(0), rows);
+    return;
+  }
+  pool->parallel_for(tasks, [&](int64_t t) {
+    const int64_t r0 = t * kRowsPerTask;
+    fn(r0, r0 + kRowsPerTask < rows ? r0 + kRowsPerTask : rows);
+  });
+}
+
 }  // namespace taihri::kernels

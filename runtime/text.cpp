@@ -8,7 +8,6 @@
 
 #include "kernels/ops.h"
 #include "kernels/thread_pool.h"
-#include "runtime/row_chunks.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -324,7 +323,7 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   float* v = at_least(buffers_.v, n * kv_dim_);
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
   Linear::run_together(normed, qkv, pool_);
-  for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+  kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
     kernels::rmsnorm(q + r0 * q_dim_, layer.q_norm, q + r0 * q_dim_, (r1 - r0) * heads, hd, eps);
     kernels::rmsnorm(k + r0 * kv_dim_, layer.k_norm, k + r0 * kv_dim_, (r1 - r0) * kv_heads, hd, eps);
     // apply_rotary_pos_emb.
@@ -400,12 +399,12 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
-    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+    kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
       kernels::rmsnorm(hidden + r0 * d, layer.input_norm, normed + r0 * d, r1 - r0, d, eps);
     });
     b.normed_in.set(normed, n, d);
     attention(layer, int64_t(l), b.normed_in, n, cos, sin, branch);
-    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+    kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
       kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
       kernels::rmsnorm(hidden + r0 * d, layer.post_norm, normed + r0 * d, r1 - r0, d, eps);
     });
@@ -413,7 +412,7 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
     Linear::run_silu_mul(b.normed_in, layer.gate_proj, layer.up_proj, gate, up, pool_);
     b.inner_in.set(gate, n, inter);
     layer.down_proj.run(b.inner_in, branch, pool_);
-    for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+    kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
       kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
     });
     if (trace) trace->layer_out.emplace_back(hidden, hidden + n * d);

@@ -7,7 +7,6 @@
 
 #include "kernels/ops.h"
 #include "kernels/thread_pool.h"
-#include "runtime/row_chunks.h"
 #include "taihri/error.h"
 
 namespace taihri {
@@ -199,7 +198,7 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   // Qwen3VLVisionBlock: hidden + attn(norm1(hidden)), then hidden + mlp(norm2(hidden)).
   BlockBuffers& buf = buffers_;
   float* normed = at_least(buf.normed, rows * dim);  // [rows, dim]
-  for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::layernorm(hidden.data() + r0 * dim, b.norm1.weight, b.norm1.bias, normed + r0 * dim, r1 - r0,
                        dim, eps);
   });
@@ -207,7 +206,7 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   float* qkv = at_least(buf.qkv, rows * 3 * dim);  // [rows, 3 * dim]
   run_linear(b.qkv, buf.normed_in, normed, qkv, rows);
   // apply_rotary_pos_emb_vision on q and k of every head.
-  for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     for (int64_t r = r0; r < r1; ++r) {
       for (int64_t part = 0; part < 2; ++part) {
         for (int64_t h = 0; h < heads; ++h) {
@@ -242,7 +241,7 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   float* projected = at_least(buf.projected, rows * dim);  // [rows, dim]
   run_linear(b.proj, buf.attn_in, attn, projected, rows);
   // Qwen3VLVisionMLP: linear_fc2(act(linear_fc1(x))), on norm2 of the residual sum.
-  for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
     kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
                        dim, eps);
@@ -251,7 +250,7 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   run_linear(b.fc1, buf.normed_in, normed, inner, rows,
              tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf);
   run_linear(b.fc2, buf.inner_in, inner, projected, rows);
-  for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
   });
 }
