@@ -1,4 +1,4 @@
-// taihri convert <hf_dir> <out.taihri> [--weights f32|bf16|q8|q4] [--tokenizer tokenizer.json]
+// taihri convert <hf_dir> <out.taihri> [--weights f32|bf16|q8|q4|q4_0] [--tokenizer tokenizer.json]
 #include <cstdio>
 
 #include "apps/command.h"
@@ -24,7 +24,7 @@ TAIHRI_COMMAND(convert, "convert a Hugging Face Qwen3-VL folder into a .taihri m
   }
   taihri::ConvertOptions options;
   std::string weights = flags.get_or("weights", "f32");
-  options.weights = taihri::parse_weight_type(weights);
+  options.weights = taihri::parse_weight_scheme(weights);
   options.tokenizer = flags.get_or("tokenizer", "");
   options.fallback_tokenizer = TAIHRI_DEFAULT_TOKENIZER;
   taihri::app::ProgressBar bar("converting");

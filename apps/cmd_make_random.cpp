@@ -17,14 +17,14 @@ TAIHRI_COMMAND(make_random, "write a full-size model file with random weights (f
   taihri::app::Flags flags(args, {"preset", "weights", "out", "tokenizer", "seed"}, {"help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
-                 "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16|q8|q4]\n"
+                 "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16|q8|q4|q4_0]\n"
                  "                          [--tokenizer tokenizer.json] [--seed N]\n");
     return flags.has("help") ? 0 : 2;
   }
   taihri::RandomModelOptions o;
   o.preset = flags.require("preset");
   std::string weights = flags.get_or("weights", "bf16");
-  o.weights = taihri::parse_weight_type(weights);
+  o.weights = taihri::parse_weight_scheme(weights);
   o.tokenizer = flags.get_or("tokenizer", TAIHRI_DEFAULT_TOKENIZER);
   long long seed = flags.get_int("seed", 1);
   if (seed < 0) throw taihri::Error("--seed must not be negative");

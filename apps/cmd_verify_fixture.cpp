@@ -36,16 +36,16 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   if (flags.has("help") || flags.positionals().size() != 1) {
     std::fprintf(stderr,
                  "usage: taihri verify-fixture <fixture-dir> [--tokenizer tokenizer.json]\n"
-                 "                             [--weights q8|q4] [--kv-cache f32|f16]\n"
+                 "                             [--weights q8|q4|q4_0] [--kv-cache f32|f16]\n"
                  "  exits 0 only when every stage is within the fixture's tolerance; with --weights\n"
-                 "  when the last logits' cosine is >= 0.999 (q8) / 0.99 (q4) and, for q8, the\n"
+                 "  when the last logits' cosine is >= 0.999 (q8) / 0.99 (q4, q4_0) and, for q8, the\n"
                  "  prompt's top-1 token matches at >= 98%% of the positions\n");
     return flags.has("help") ? 0 : 2;
   }
   const std::string dir = flags.positionals()[0];
   taihri::ConvertOptions convert;
   // f32 by default: bf16 checkpoints upcast exactly.
-  convert.weights = taihri::parse_weight_type(flags.get_or("weights", "f32"));
+  convert.weights = taihri::parse_weight_scheme(flags.get_or("weights", "f32"));
   convert.tokenizer = flags.get_or("tokenizer", "");
   // Fixtures carry no tokenizer.json; the shared one sits beside the fixtures folder.
   const std::filesystem::path shared_tokenizer =
@@ -56,8 +56,9 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   taihri::VerifyOptions options;
   options.load_image = load_image;
   if (const auto kv = flags.get("kv-cache")) options.kv_cache = taihri::parse_kv_cache_type(*kv);
-  if (convert.weights == taihri::DType::Q8_0 || convert.weights == taihri::DType::Q4_0) {
-    const bool q8 = convert.weights == taihri::DType::Q8_0;
+  if (convert.weights == taihri::WeightScheme::kQ8 || convert.weights == taihri::WeightScheme::kQ4 ||
+      convert.weights == taihri::WeightScheme::kQ4_0) {
+    const bool q8 = convert.weights == taihri::WeightScheme::kQ8;
     const taihri::QuantizedAccuracy acc = taihri::quantized_accuracy(dir, model, options);
     const double min_cosine = q8 ? 0.999 : 0.99;
     const double min_top1 = q8 ? 0.98 : 0.0;
@@ -66,7 +67,7 @@ int run_verify_fixture(const std::vector<std::string>& args) {
     std::printf("weights %s, kv cache %s: logits_last cosine %.6f (>= %.3f: %s), prompt top-1 agreement "
                 "%.1f%% of %lld positions (>= %.0f%%: %s); largest golden top-1/top-2 gap "
                 "among the disagreements %.4f\n",
-                q8 ? "q8_0" : "q4_0", taihri::kv_cache_type_name(acc.kv_cache), acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
+                taihri::weight_scheme_name(convert.weights), taihri::kv_cache_type_name(acc.kv_cache), acc.logits_cosine, min_cosine, cosine_ok ? "PASS" : "FAIL",
                 100 * acc.top1_agreement, (long long)acc.positions, 100 * min_top1,
                 top1_ok ? "PASS" : "FAIL", acc.largest_missed_margin);
     return cosine_ok && top1_ok ? 0 : 1;

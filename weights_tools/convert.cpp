@@ -89,7 +89,6 @@ std::string shape_text(const std::vector<int64_t>& s) {
 ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& options, ModelWriter& writer) {
   namespace fs = std::filesystem;
   auto start = std::chrono::steady_clock::now();
-  storage_for(TensorRole::kLinear, options.weights);  // rejects unsupported types up front
   if (!fs::is_directory(hf_dir)) throw Error("'" + hf_dir + "' is not a folder");
   ConvertSummary summary;
   ModelConfig config = read_hf_config(hf_dir);
@@ -159,7 +158,7 @@ ConvertSummary convert_into(const std::string& hf_dir, const ConvertOptions& opt
   for (size_t i = 0; i < specs.size(); ++i) {
     const TensorSpec& s = specs[i];
     const StTensor& t = *by_name.at(s.name);
-    const TensorStorage storage = storage_for(s.role, options.weights);
+    const TensorStorage storage = storage_for(s, options.weights);
     if (storage.packed()) {
       std::vector<uint8_t> values = convert_tensor(t, DType::F32);
       const int64_t rows = s.shape[0];

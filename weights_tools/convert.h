@@ -9,13 +9,13 @@
 
 #include "runtime/model_file.h"
 #include "tokenizer/tokenizer.h"
+#include "weights_tools/storage_policy.h"
 
 namespace taihri {
 
 struct ConvertOptions {
-  // Storage type of matrices: F32, BF16, Q8_0 or Q4_0 (per-tensor policy:
-  // weights_tools/storage_policy.h).
-  DType weights = DType::F32;
+  // How matrices are stored (per-tensor policy: weights_tools/storage_policy.h).
+  WeightScheme weights = WeightScheme::kF32;
   // tokenizer.json to embed; empty: the folder's own, else `fallback_tokenizer`.
   std::string tokenizer;
   std::string fallback_tokenizer;

@@ -83,7 +83,6 @@ void write_packed_random(ModelWriter& writer, const TensorSpec& s, DType dtype, 
 
 RandomModelSummary make_random_model(const std::string& out_path, const RandomModelOptions& options) {
   auto start = std::chrono::steady_clock::now();
-  storage_for(TensorRole::kLinear, options.weights);  // rejects unsupported types up front
   ModelConfig config = preset_config(options.preset);
   if (options.tokenizer.empty()) throw Error("make-random needs a tokenizer.json");
   tok::Tokenizer tokenizer = tok::Tokenizer::from_json_file(options.tokenizer);
@@ -100,7 +99,7 @@ RandomModelSummary make_random_model(const std::string& out_path, const RandomMo
   std::vector<uint8_t> piece;
   for (size_t i = 0; i < specs.size(); ++i) {
     const TensorSpec& s = specs[i];
-    const TensorStorage storage = storage_for(s.role, options.weights);
+    const TensorStorage storage = storage_for(s, options.weights);
     const DType dtype = storage.dtype;
     Scale sc = scale_for(s);
     int64_t n = 1;

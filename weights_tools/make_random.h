@@ -6,13 +6,13 @@
 #include <functional>
 #include <string>
 
-#include "runtime/model_file.h"
+#include "weights_tools/storage_policy.h"
 
 namespace taihri {
 
 struct RandomModelOptions {
   std::string preset = "tiny";  // weights_tools/presets.h
-  DType weights = DType::BF16;  // storage type of matrices
+  WeightScheme weights = WeightScheme::kBF16;  // weights_tools/storage_policy.h
   std::string tokenizer;        // tokenizer.json to embed
   uint64_t seed = 1;
   std::function<void(size_t, size_t)> progress;

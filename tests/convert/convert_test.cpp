@@ -24,7 +24,7 @@ namespace {
 const std::string kFixture = std::string(TAIHRI_SHARED_DIR) + "/fixtures/qwen3vl-tiny";
 const std::string kTokenizer = std::string(TAIHRI_SHARED_DIR) + "/tokenizer/tokenizer.json";
 
-ConvertOptions options(DType weights = DType::F32) {
+ConvertOptions options(WeightScheme weights = WeightScheme::kF32) {
   static const auto tokenizer = std::make_shared<const tok::Tokenizer>(tok::Tokenizer::from_json_file(kTokenizer));
   ConvertOptions o;
   o.weights = weights;
@@ -78,7 +78,7 @@ void expect_same_tensors(const ModelFile& a, const ModelFile& b) {
 }
 
 TEST(Convert, FixtureTensorsRoundTripBitForBit) {
-  ModelFile f = convert_hf_in_memory(kFixture, options(DType::F32));
+  ModelFile f = convert_hf_in_memory(kFixture, options(WeightScheme::kF32));
   Checkpoint src = Checkpoint::open_dir(kFixture);
   EXPECT_EQ(f.tensors().size(), src.tensors().size());
   for (const auto& [name, t] : src.tensors()) {
@@ -97,7 +97,7 @@ TEST(Convert, FixtureTensorsRoundTripBitForBit) {
       ASSERT_EQ(got, expect) << name << " element " << i;
     }
   }
-  ModelFile bf = convert_hf_in_memory(kFixture, options(DType::BF16));
+  ModelFile bf = convert_hf_in_memory(kFixture, options(WeightScheme::kBF16));
   for (const auto& [name, t] : src.tensors()) {
     const TensorInfo& out = bf.tensor(name);
     if (out.dtype == DType::BF16) {
@@ -237,7 +237,7 @@ TEST(Convert, UntiedAndTiedLmHead) {
   cfg["tie_word_embeddings"] = false;
   cfg["text_config"]["tie_word_embeddings"] = false;
   write_json(dir.path() / "config.json", cfg);
-  ModelFile untied = convert_hf_in_memory(dir.path().string(), options(DType::BF16));
+  ModelFile untied = convert_hf_in_memory(dir.path().string(), options(WeightScheme::kBF16));
   const TensorInfo& lm = untied.tensor("lm_head.weight");
   EXPECT_EQ(0, std::memcmp(untied.data(lm), head.bytes.data(), lm.size));
   EXPECT_FALSE(untied.config().text.tie_word_embeddings);

@@ -20,6 +20,7 @@
 #include "runtime/weights.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
+#include "weights_tools/presets.h"
 #include "weights_tools/storage_policy.h"
 
 namespace taihri {
@@ -90,25 +91,55 @@ INSTANTIATE_TEST_SUITE_P(Formats, PackedRow,
                                            kernels::WeightFormat::Q4_0));
 
 TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
-  EXPECT_EQ(parse_weight_type("q8"), DType::Q8_0);
-  EXPECT_EQ(parse_weight_type("q4_0"), DType::Q4_0);
-  EXPECT_THROW(parse_weight_type("q5"), Error);
-  const TensorStorage linear = storage_for(TensorRole::kLinear, DType::Q4_0);
-  EXPECT_EQ(linear.dtype, DType::Q4_0);
-  EXPECT_TRUE(linear.packed());
-  EXPECT_EQ(storage_for(TensorRole::kEmbedding, DType::Q4_0).dtype, DType::Q8_0);
-  EXPECT_EQ(storage_for(TensorRole::kNormWeight, DType::Q8_0).dtype, DType::F32);
-  EXPECT_EQ(storage_for(TensorRole::kPatchEmbed, DType::Q8_0).dtype, DType::F32);
-  EXPECT_EQ(storage_for(TensorRole::kPosEmbed, DType::Q4_0).dtype, DType::F32);
-  EXPECT_FALSE(storage_for(TensorRole::kLinear, DType::BF16).packed());
-  EXPECT_THROW(storage_for(TensorRole::kLinear, DType::F16), Error);
+  EXPECT_EQ(parse_weight_scheme("q8"), WeightScheme::kQ8);
+  EXPECT_EQ(parse_weight_scheme("q8_0"), WeightScheme::kQ8);
+  EXPECT_EQ(parse_weight_scheme("q4"), WeightScheme::kQ4);
+  EXPECT_EQ(parse_weight_scheme("q4_0"), WeightScheme::kQ4_0);
+  EXPECT_THROW(parse_weight_scheme("q5"), Error);
+  EXPECT_THROW(parse_weight_scheme("f16"), Error);
+  const auto linear = [](const char* name) { return TensorSpec{name, {64, 64}, TensorRole::kLinear}; };
+  const TensorSpec mlp = linear("model.language_model.layers.1.mlp.down_proj.weight");
+  EXPECT_EQ(storage_for(mlp, WeightScheme::kQ4_0).dtype, DType::Q4_0);
+  EXPECT_TRUE(storage_for(mlp, WeightScheme::kQ4_0).packed());
+  EXPECT_EQ(storage_for(mlp, WeightScheme::kQ8).dtype, DType::Q8_0);
+  const TensorSpec embedding{"model.language_model.embed_tokens.weight", {64, 64}, TensorRole::kEmbedding};
+  const TensorSpec norm{"model.language_model.norm.weight", {64}, TensorRole::kNormWeight};
+  const TensorSpec patch{"model.visual.patch_embed.proj.weight", {64, 3, 2, 16, 16}, TensorRole::kPatchEmbed};
+  const TensorSpec pos{"model.visual.pos_embed.weight", {64, 64}, TensorRole::kPosEmbed};
+  for (WeightScheme scheme : {WeightScheme::kQ8, WeightScheme::kQ4, WeightScheme::kQ4_0}) {
+    EXPECT_EQ(storage_for(embedding, scheme).dtype, DType::Q8_0);
+    EXPECT_TRUE(storage_for(embedding, scheme).packed());
+    EXPECT_EQ(storage_for(norm, scheme).dtype, DType::F32);
+    EXPECT_EQ(storage_for(patch, scheme).dtype, DType::F32);
+    EXPECT_EQ(storage_for(pos, scheme).dtype, DType::F32);
+  }
+  EXPECT_FALSE(storage_for(mlp, WeightScheme::kBF16).packed());
+  EXPECT_EQ(storage_for(mlp, WeightScheme::kBF16).dtype, DType::BF16);
+  EXPECT_EQ(storage_for(patch, WeightScheme::kBF16).dtype, DType::BF16);
+}
+
+// q4 keeps the vision tower and the first decoder layer in q8_0, everything else of the decoder
+// in q4_0; q4_0 puts every Linear layer in q4_0.
+TEST(StoragePolicy, Q4KeepsTheVisionTowerAndTheFirstDecoderLayerInQ8) {
+  const ModelConfig config = preset_config("tiny");
+  int q8 = 0, q4 = 0;
+  for (const TensorSpec& spec : expected_tensors(config)) {
+    if (spec.role != TensorRole::kLinear) continue;
+    const bool keep = spec.name.rfind("model.visual.", 0) == 0 ||
+                      spec.name.rfind("model.language_model.layers.0.", 0) == 0;
+    EXPECT_EQ(storage_for(spec, WeightScheme::kQ4).dtype, keep ? DType::Q8_0 : DType::Q4_0) << spec.name;
+    EXPECT_EQ(storage_for(spec, WeightScheme::kQ4_0).dtype, DType::Q4_0) << spec.name;
+    ++(keep ? q8 : q4);
+  }
+  EXPECT_GT(q8, 0);
+  EXPECT_EQ(q4, 7 * (config.text.num_hidden_layers - 1));
 }
 
 // The sparse lm_head of TextSession::run: the allowed ids' logits equal the dense ones bit for
 // bit, for packed q8/q4 heads (row groups), the f32 reference head (rows) and a set large enough
 // that the dense product is cheaper.
 TEST(SparseLogits, EqualTheDenseOnes) {
-  for (DType weights : {DType::Q8_0, DType::Q4_0, DType::F32}) {
+  for (WeightScheme weights : {WeightScheme::kQ8, WeightScheme::kQ4_0, WeightScheme::kF32}) {
     ConvertOptions convert;
     convert.weights = weights;
     convert.fallback_tokenizer = kTokenizer;
@@ -132,7 +163,7 @@ TEST(SparseLogits, EqualTheDenseOnes) {
       const std::span<const float> sparse = session.run(prompt, nullptr, rope, {1, *ids});
       ASSERT_EQ(sparse.size(), ids->size());
       for (size_t i = 0; i < ids->size(); ++i) {
-        ASSERT_EQ(sparse[i], dense[size_t((*ids)[i])]) << dtype_name(weights) << " id " << (*ids)[i];
+        ASSERT_EQ(sparse[i], dense[size_t((*ids)[i])]) << weight_scheme_name(weights) << " id " << (*ids)[i];
       }
     }
     session.truncate(0);
@@ -141,7 +172,7 @@ TEST(SparseLogits, EqualTheDenseOnes) {
   }
 }
 
-QuantizedAccuracy fixture_accuracy(DType weights) {
+QuantizedAccuracy fixture_accuracy(WeightScheme weights) {
   ConvertOptions convert;
   convert.weights = weights;
   convert.fallback_tokenizer = kTokenizer;
@@ -161,9 +192,10 @@ QuantizedAccuracy fixture_accuracy(DType weights) {
 // have a top-1/top-2 gap under 0.06, two under 0.003), so which of them flip follows rounding
 // noise: 88-93% agree, and the widest gap flipped is 0.082 (f32 activations with q8 weights:
 // 97.6%; the int8 activations are most of the error). A regression of the quantized path flips
-// positions with clearer gaps. q4 reaches 0.982 of the 0.99 cosine target.
+// positions with clearer gaps. q4 meets its 0.99 cosine target; q4_0 (every Linear layer q4_0)
+// reaches 0.982.
 TEST(QuantizedFixture, Q8) {
-  const QuantizedAccuracy acc = fixture_accuracy(DType::Q8_0);
+  const QuantizedAccuracy acc = fixture_accuracy(WeightScheme::kQ8);
   EXPECT_GE(acc.logits_cosine, 0.999);
   EXPECT_GE(acc.top1_agreement, 0.85);
   EXPECT_LT(acc.largest_missed_margin, 0.12);
@@ -171,9 +203,15 @@ TEST(QuantizedFixture, Q8) {
 }
 
 TEST(QuantizedFixture, Q4) {
-  const QuantizedAccuracy acc = fixture_accuracy(DType::Q4_0);
+  const QuantizedAccuracy acc = fixture_accuracy(WeightScheme::kQ4);
+  EXPECT_GE(acc.logits_cosine, 0.99);
+  EXPECT_LT(acc.logits_cosine, 0.9995);  // q4 error is visible: most decoder weights really are q4
+}
+
+TEST(QuantizedFixture, Q4_0) {
+  const QuantizedAccuracy acc = fixture_accuracy(WeightScheme::kQ4_0);
   EXPECT_GE(acc.logits_cosine, 0.975);
-  EXPECT_LT(acc.logits_cosine, 0.9995);  // q4 error is visible: the weights really are q4
+  EXPECT_LT(acc.logits_cosine, 0.9995);
 }
 
 }  // namespace
