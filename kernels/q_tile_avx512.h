@@ -50,8 +50,19 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
   for (int64_t b = 0; b < blocks; ++b, xq += kQBlock, ++xd, ++xs, w0 += kBlockBytes, w1 += kBlockBytes,
                w2 += kBlockBytes, w3 += kBlockBytes) {
     const uint8_t* blk[4] = {w0, w1, w2, w3};
-    for (int g = 0; g < NG; ++g) {
-      _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes), _MM_HINT_T0);
+    if constexpr (MR == 1 && kQ4) {
+      // Every line of the block 8 ahead: with one line per block, the q4 GEMV read 78-80% of
+      // the plain read's rate on 2048x12288, with every line 89-96% (docs/kernels.md); q8
+      // gained nothing from it.
+      for (int g = 0; g < NG; ++g) {
+        for (int64_t line = 0; line < kBlockBytes; line += 64) {
+          _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes + line), _MM_HINT_T0);
+        }
+      }
+    } else {
+      for (int g = 0; g < NG; ++g) {
+        _mm_prefetch(reinterpret_cast<const char*>(blk[g] + 8 * kBlockBytes), _MM_HINT_T0);
+      }
     }
     __m512i isum[MR][NG];
     for (int m = 0; m < MR; ++m) {
