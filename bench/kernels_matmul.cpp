@@ -7,7 +7,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <tuple>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -27,12 +26,6 @@ namespace {
 
 using kernels::Isa;
 using kernels::WeightFormat;
-
-struct Roofline {
-  std::map<int, double> read_gbs;                                // by threads
-  std::map<std::tuple<Isa, WeightFormat, int>, double> peak;     // GOP/s
-};
-Roofline g_roofline;
 
 kernels::ThreadPool& pool_for(int threads) {
   static std::map<int, std::unique_ptr<kernels::ThreadPool>> pools;
@@ -111,7 +104,7 @@ void run_case(benchmark::State& state, const Case& c) {
   // The shared host's bandwidth drifts by tens of percent within seconds, so a GEMV is compared
   // with a plain read of the same weights by the same threads, alternated with it: after each
   // pass over all copies, one untimed-for-the-kernel read pass over them.
-  double kernel_seconds = 0, read_seconds = 0, read_bytes = 0;
+  double kernel_seconds = 0, read_seconds = 0, read_bytes = 0, peak_seconds = 0, peak_ops = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
     kernels::matmul(x.data(), c.M, c.K, weights[next], y.data(), {}, &pool);
@@ -123,6 +116,13 @@ void run_case(benchmark::State& state, const Case& c) {
     if (gemv && (next == 0 || read_seconds == 0)) {
       for (size_t i = 0; i < storage.size(); ++i) read_seconds += kernels::time_read(storage[i].data(), wbytes, &pool);
       read_bytes += double(wbytes) * double(storage.size());
+    }
+    if (!gemv) {
+      // About 2 ms of the peak loop after each product (2-15 ms), long enough that waking the
+      // pool is under 1% of it.
+      double ops = 0;
+      peak_seconds += kernels::time_peak(c.isa, c.format, &pool, 1'000'000, &ops);
+      peak_ops += ops;
     }
   }
   const double iters = double(state.iterations());
@@ -136,8 +136,11 @@ void run_case(benchmark::State& state, const Case& c) {
     const double seconds = kernel_seconds;
     const double gops = 2.0 * double(c.M) * double(c.N) * double(c.K) * 1e-9 * iters / seconds;
     state.counters["GOP/s"] = gops;
-    const double peak = g_roofline.peak[{c.isa, c.format, c.threads}];
-    if (peak > 0) state.counters["roofline"] = gops / peak;
+    if (peak_seconds > 0) {
+      const double peak = peak_ops * 1e-9 / peak_seconds;
+      state.counters["peak_GOP/s"] = peak;
+      state.counters["roofline"] = gops / peak;
+    }
   }
 }
 
@@ -163,21 +166,21 @@ void register_kernel_benchmarks(KernelSet set) {
   const WeightFormat all_formats[] = {WeightFormat::Q4_0, WeightFormat::Q8_0, WeightFormat::BF16,
                                       WeightFormat::F32};
 
+  // The start-up table, for the record; each benchmark's `roofline` divides by the read or peak
+  // loop it alternates with its own kernel.
   std::printf("taihri_bench: %s\n", kernels::describe_kernels().c_str());
   for (int threads : {1, 2}) {
-    g_roofline.read_gbs[threads] = kernels::measure_read_bandwidth(&pool_for(threads));
-    std::printf("roofline: read bandwidth, %d thread(s): %.1f GB/s\n", threads, g_roofline.read_gbs[threads]);
+    std::printf("roofline: read bandwidth, %d thread(s): %.1f GB/s\n", threads,
+                kernels::measure_read_bandwidth(&pool_for(threads)));
     for (Isa isa : isas) {
       for (WeightFormat f : all_formats) {
         if (f == WeightFormat::Q4_0) continue;  // same instruction as q8_0
         const double p = kernels::measure_peak_gops(isa, f, &pool_for(threads));
-        g_roofline.peak[{isa, f, threads}] = p;
         if (p > 0) {
           std::printf("roofline: %-10s %-4s %d thread(s): %7.1f GOP/s (%s)\n", kernels::isa_name(isa),
                       kernels::format_name(f), threads, p, kernels::peak_instruction(isa, f));
         }
       }
-      g_roofline.peak[{isa, WeightFormat::Q4_0, threads}] = g_roofline.peak[{isa, WeightFormat::Q8_0, threads}];
     }
   }
   std::fflush(stdout);

@@ -16,25 +16,39 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+using PeakLoop = double (*)(int64_t);
+
+PeakLoop peak_loop(Isa isa, WeightFormat format) {
 #if defined(__x86_64__)
-// Runs loop(iterations) on every thread at once; GOP/s of the slowest-bounded wall time.
-double run_peak(double (*loop)(int64_t), ThreadPool* pool) {
-  const int threads = pool ? pool->size() : 1;
-  constexpr int64_t kIterations = 20'000'000;
-  double best = 0;
-  for (int rep = 0; rep < 3; ++rep) {
-    std::vector<double> ops(static_cast<size_t>(threads));
-    const auto t0 = std::chrono::steady_clock::now();
-    if (pool) pool->parallel_for(threads, [&](int64_t t) { ops[size_t(t)] = loop(kIterations); });
-    else ops[0] = loop(kIterations);
-    const double s = seconds_since(t0);
-    double total = 0;
-    for (double o : ops) total += o;
-    best = std::max(best, total / s * 1e-9);
+  const bool integer = format == WeightFormat::Q8_0 || format == WeightFormat::Q4_0;
+  switch (isa) {
+    case Isa::Avx2: return integer ? avx2::int8_dot_peak_loop : avx2::fma_peak_loop;
+    case Isa::Avx512: return integer ? avx512::int8_dot_peak_loop : avx512::fma_peak_loop;
+    case Isa::Avx512Vnni: return integer ? avx512vnni::int8_dot_peak_loop : avx512::fma_peak_loop;
+    case Isa::Avx512Bf16:
+      return integer ? avx512vnni::int8_dot_peak_loop
+                     : format == WeightFormat::BF16 ? avx512bf16::bf16_dot_peak_loop : avx512::fma_peak_loop;
+    default: return nullptr;
   }
-  return best;
-}
+#else
+  (void)isa;
+  (void)format;
+  return nullptr;
 #endif
+}
+
+// Runs loop(iterations) on every thread at once: wall seconds, and the ops of all threads.
+double run_peak_once(PeakLoop loop, ThreadPool* pool, int64_t iterations, double* ops) {
+  const int threads = pool ? pool->size() : 1;
+  std::vector<double> per_thread(static_cast<size_t>(threads));
+  const auto t0 = std::chrono::steady_clock::now();
+  if (pool) pool->parallel_for(threads, [&](int64_t t) { per_thread[size_t(t)] = loop(iterations); });
+  else per_thread[0] = loop(iterations);
+  const double s = seconds_since(t0);
+  *ops = 0;
+  for (double o : per_thread) *ops += o;
+  return s;
+}
 
 }  // namespace
 
@@ -114,26 +128,21 @@ const char* peak_instruction(Isa isa, WeightFormat format) {
 }
 
 double measure_peak_gops(Isa isa, WeightFormat format, ThreadPool* pool) {
-#if defined(__x86_64__)
-  const bool integer = format == WeightFormat::Q8_0 || format == WeightFormat::Q4_0;
-  switch (isa) {
-    case Isa::Avx2: return run_peak(integer ? avx2::int8_dot_peak_loop : avx2::fma_peak_loop, pool);
-    case Isa::Avx512: return run_peak(integer ? avx512::int8_dot_peak_loop : avx512::fma_peak_loop, pool);
-    case Isa::Avx512Vnni:
-      return run_peak(integer ? avx512vnni::int8_dot_peak_loop : avx512::fma_peak_loop, pool);
-    case Isa::Avx512Bf16:
-      return run_peak(integer ? avx512vnni::int8_dot_peak_loop
-                              : format == WeightFormat::BF16 ? avx512bf16::bf16_dot_peak_loop
-                                                             : avx512::fma_peak_loop,
-                      pool);
-    default: return 0;
+  const PeakLoop loop = peak_loop(isa, format);
+  if (!loop) return 0;
+  double best = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    double ops = 0;
+    const double s = run_peak_once(loop, pool, 20'000'000, &ops);
+    best = std::max(best, ops / s * 1e-9);
   }
-#else
-  (void)isa;
-  (void)format;
-  (void)pool;
-  return 0;
-#endif
+  return best;
+}
+
+double time_peak(Isa isa, WeightFormat format, ThreadPool* pool, int64_t iterations, double* ops) {
+  *ops = 0;
+  const PeakLoop loop = peak_loop(isa, format);
+  return loop ? run_peak_once(loop, pool, iterations, ops) : 0;
 }
 
 }  // namespace taihri::kernels

@@ -24,6 +24,11 @@ double time_read(const void* data, size_t bytes, ThreadPool* pool);
 // q8_0/q4_0; FMA for f32 and bf16, vdpbf16ps for bf16 on avx512bf16. Returns 0 where there is no
 // such loop (generic). Independent accumulator chains, all threads of the pool.
 double measure_peak_gops(Isa isa, WeightFormat format, ThreadPool* pool);
+// Seconds for every thread of `pool` to run `iterations` rounds of that loop once, with the ops
+// they performed in `ops` (0 and 0 where there is no loop): GEMM benchmarks alternate it with the
+// kernel, as GEMV benchmarks alternate time_read, so the peak they divide by is the one of the
+// same seconds.
+double time_peak(Isa isa, WeightFormat format, ThreadPool* pool, int64_t iterations, double* ops);
 // The name of that instruction, for reports.
 const char* peak_instruction(Isa isa, WeightFormat format);
 
