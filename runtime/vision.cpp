@@ -175,6 +175,11 @@ VisionEncoder::VisionEncoder(const Weights& weights)
 
 namespace {
 
+// The MLPs (blocks and mergers) run in chunks of this many rows: their [rows, 4096]
+// intermediate activations were the encoder's largest buffer (54 MB f32 and 13.5 MB int8 at
+// 3,300 patches), and a chunk still splits into two GEMM row tasks of many column tiles each.
+constexpr int64_t kMlpRows = 512;
+
 // v.data() with room for n floats; v only grows.
 float* at_least(std::vector<float>& v, int64_t n) {
   if (v.size() < size_t(n)) v.resize(size_t(n));
@@ -246,10 +251,13 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
     kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
                        dim, eps);
   });
-  float* inner = at_least(buf.inner, rows * config_.intermediate_size);  // [rows, intermediate]
-  run_linear(b.fc1, buf.normed_in, normed, inner, rows,
-             tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf);
-  run_linear(b.fc2, buf.inner_in, inner, projected, rows);
+  const kernels::Activation gelu = tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf;
+  float* inner = at_least(buf.inner, std::min(rows, kMlpRows) * config_.intermediate_size);  // [kMlpRows, intermediate]
+  for (int64_t r0 = 0; r0 < rows; r0 += kMlpRows) {
+    const int64_t n = std::min(kMlpRows, rows - r0);
+    run_linear(b.fc1, buf.normed_in, normed + r0 * dim, inner, n, gelu);
+    run_linear(b.fc2, buf.inner_in, inner, projected + r0 * dim, n);
+  }
   kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
   });
@@ -270,10 +278,13 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
   } else {
     kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, rows, dim, eps);
   }
-  float* inner = at_least(buf.inner, tokens * merged);  // [tokens, merged]
-  run_linear(m.fc1, buf.normed_in, normed, inner, tokens, kernels::Activation::GeluErf);
+  float* inner = at_least(buf.inner, std::min(tokens, kMlpRows) * merged);  // [kMlpRows, merged]
   std::vector<float> out(size_t(tokens * m.fc2.out()));  // [tokens, out_hidden]
-  run_linear(m.fc2, buf.inner_in, inner, out.data(), tokens);
+  for (int64_t t0 = 0; t0 < tokens; t0 += kMlpRows) {
+    const int64_t n = std::min(kMlpRows, tokens - t0);
+    run_linear(m.fc1, buf.normed_in, normed + t0 * merged, inner, n, kernels::Activation::GeluErf);
+    run_linear(m.fc2, buf.inner_in, inner, out.data() + t0 * m.fc2.out(), n);
+  }
   return out;
 }
 

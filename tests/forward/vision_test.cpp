@@ -143,12 +143,11 @@ Matrix layer_norm(const Matrix& x, int64_t dim, const F32Tensor& w, const F32Ten
   return y;
 }
 
-TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
+void expect_first_block_and_deepstack_match_naive_reference(const PatchGrid& grid) {
   const ModelConfig config = test::tiny_config();
   const ModelFile file = test::random_model(config, 11);
   const Weights weights(file);
   const VisionEncoder encoder(weights);
-  const PatchGrid grid{1, 4, 6};
   const int64_t rows = grid.patches(), dim = config.vision.hidden_size;
   const int64_t heads = config.vision.num_heads, hd = dim / heads;
   std::mt19937 rng(5);
@@ -230,6 +229,15 @@ TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
   ASSERT_EQ(features.tokens, tokens);
   ASSERT_EQ(features.deepstack.size(), size_t(2));
   for (size_t i = 0; i < f2.size(); ++i) ASSERT_NEAR(features.deepstack[0][i], f2[i], 1e-5) << i;
+}
+
+TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReference) {
+  expect_first_block_and_deepstack_match_naive_reference({1, 4, 6});
+}
+
+// 2,116 patches and 529 merged tokens: the block MLP and the merger run in several row chunks.
+TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReferenceOverRowChunks) {
+  expect_first_block_and_deepstack_match_naive_reference({1, 46, 46});
 }
 
 TEST(VisionEncoder, ImagesAttendOnlyWithinThemselves) {
