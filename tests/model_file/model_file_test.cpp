@@ -233,7 +233,9 @@ TEST(ModelConfig, ValidationNamesTheProblem) {
 TEST(ModelConfig, MissingFieldIsReported) {
   std::vector<uint8_t> bytes = serialize_config(small_config());
   EXPECT_NO_THROW(parse_config(bytes));
-  bytes.resize(bytes.size() - 40);
+  ASSERT_GT(bytes.size(), size_t(40));
+  // erase, not resize: GCC 12's sanitizer build cannot rule out a growing resize here and warns.
+  bytes.erase(bytes.end() - 40, bytes.end());
   EXPECT_THROW(parse_config(bytes), Error);
 }
 
