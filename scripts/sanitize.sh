@@ -11,4 +11,8 @@ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FL
 ninja -C "$BUILD" -j2
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# The demo model's 200 held-out images exceed ctest's 10-minute limit under the sanitizers (q8
+# took 6 minutes, f32 is about 4 times slower); 40 run the same code, as in the emulated-ISA runs
+# (scripts/test-x86-isas.sh).
+export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-40}"
 ctest --test-dir "$BUILD" --output-on-failure -j2

@@ -1,6 +1,7 @@
 // The C API over taihri::Session: every exception becomes a status code and a message.
 #include "taihri/taihri_c.h"
 
+#include <cstring>
 #include <memory>
 #include <new>
 #include <string>
@@ -21,6 +22,16 @@ struct taihri_result {
 namespace {
 
 thread_local std::string last_error;
+
+// The int a C caller stored in an enum field. C allows any int there, but loading a value outside
+// the enumerators' range through the C++ enum type is undefined (UBSan flagged the test's 7).
+template <class Enum>
+int enum_field(const Enum& field) {
+  static_assert(sizeof(Enum) == sizeof(int));
+  int value;
+  std::memcpy(&value, &field, sizeof value);
+  return value;
+}
 
 template <class Fn>
 taihri_status guarded(taihri_status on_error, Fn&& fn) {
@@ -79,12 +90,12 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
     r.image.width = image->width;
     r.image.height = image->height;
     r.image.stride = image->stride;
-    switch (image->layout) {
+    switch (enum_field(image->layout)) {
       case TAIHRI_IMAGE_RGB8: r.image.layout = taihri::ImageLayout::kRgb8; break;
       case TAIHRI_IMAGE_RGBA8: r.image.layout = taihri::ImageLayout::kRgba8; break;
       case TAIHRI_IMAGE_BGR8: r.image.layout = taihri::ImageLayout::kBgr8; break;
       case TAIHRI_IMAGE_GRAY8: r.image.layout = taihri::ImageLayout::kGray8; break;
-      default: throw taihri::Error("unknown image layout " + std::to_string(int(image->layout)));
+      default: throw taihri::Error("unknown image layout " + std::to_string(enum_field(image->layout)));
     }
     r.intrinsics = {intrinsics->fx, intrinsics->fy, intrinsics->cx, intrinsics->cy};
     if (request->instruction && request->keypoints) throw taihri::Error("give either an instruction or keypoints");
@@ -93,21 +104,21 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
       for (int id : taihri::parse_joint_list(request->keypoints)) r.joints.emplace_back(taihri::kJointNames[size_t(id)]);
     }
     if (!request->instruction && !request->keypoints) throw taihri::Error("give an instruction or keypoints");
-    switch (request->box) {
+    switch (enum_field(request->box)) {
       case TAIHRI_BOX_OPTIONAL: r.options.box = taihri::BoxMode::kOptional; break;
       case TAIHRI_BOX_ON: r.options.box = taihri::BoxMode::kOn; break;
       case TAIHRI_BOX_OFF: r.options.box = taihri::BoxMode::kOff; break;
-      default: throw taihri::Error("unknown box mode " + std::to_string(int(request->box)));
+      default: throw taihri::Error("unknown box mode " + std::to_string(enum_field(request->box)));
     }
     r.options.max_new_tokens = request->max_new_tokens;
     r.options.repetition_penalty = request->repetition_penalty;
     r.options.crop = request->crop;
     r.options.any_order = request->any_order != 0;
-    switch (request->bin_decoding) {
+    switch (enum_field(request->bin_decoding)) {
       case TAIHRI_BINS_MODEL_DEFAULT: r.options.bin_decoding = taihri::BinDecoding::kModelDefault; break;
       case TAIHRI_BINS_ARGMAX: r.options.bin_decoding = taihri::BinDecoding::kArgmax; break;
       case TAIHRI_BINS_MEDIAN: r.options.bin_decoding = taihri::BinDecoding::kMedian; break;
-      default: throw taihri::Error("unknown bin decoding " + std::to_string(int(request->bin_decoding)));
+      default: throw taihri::Error("unknown bin decoding " + std::to_string(enum_field(request->bin_decoding)));
     }
     auto result = std::make_unique<taihri_result>();
     result->result = session->session->run(r);
