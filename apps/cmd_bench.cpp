@@ -6,8 +6,7 @@
 // unification and pixel limits make of a camera frame), the prefill of its image tokens plus
 // N prompt tokens, and N greedy decode steps; then the read bandwidth of this machine, measured in
 // the same run (after the peak-memory reading, so its buffer is not counted), and the decode
-// roofline: weight bytes one decode step reads against the bandwidth of reading those same
-// weights, alternated with the decode steps (and against the fresh-buffer figure).
+// roofline: weight bytes one decode step reads against that bandwidth.
 // --answers then times whole TAIHRI requests (three- and six-joint answers) through the session,
 // with the decoder's work-saving modes off and on: forward passes and milliseconds per answer.
 #include <sys/resource.h>
@@ -20,7 +19,6 @@
 #include <optional>
 #include <nlohmann/json.hpp>
 #include <random>
-#include <span>
 #include <string>
 #include <vector>
 
@@ -225,27 +223,13 @@ int run_bench(const std::vector<std::string>& args) {
   logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
   const double prefill_ms = ms_since(prefill_start);
 
-  // The decode steps, and after every 8 of them an untimed read of the weights they stream, by
-  // the same threads: the bandwidth of the shared host drifts by tens of percent within seconds,
-  // so the decode roofline divides by reads of the same seconds (as taihri_bench's GEMV does).
-  const std::vector<std::span<const uint8_t>> decode_weights = text.decode_weights();
-  uint64_t decode_bytes = 0;
-  for (const auto& w : decode_weights) decode_bytes += w.size();
-  double decode_ms = 0, weights_read_s = 0;
-  int64_t weights_reads = 0;
-  for (long long i = 0; i < gen_tokens; ++i) {
-    const Clock::time_point step_start = Clock::now();
-    logits = text.decode_step(argmax(logits));
-    decode_ms += ms_since(step_start);
-    if (i % 8 == 7 || i + 1 == gen_tokens) {
-      for (const auto& w : decode_weights) weights_read_s += taihri::kernels::time_read(w.data(), w.size(), &pool);
-      ++weights_reads;
-    }
-  }
+  const Clock::time_point decode_start = Clock::now();
+  for (long long i = 0; i < gen_tokens; ++i) logits = text.decode_step(argmax(logits));
+  const double decode_ms = ms_since(decode_start);
   const double rss_mb = peak_rss_mb();
-  const double weights_read_gbs = double(decode_bytes) * double(weights_reads) / weights_read_s * 1e-9;
 
   const double read_bw_gbs = taihri::kernels::measure_read_bandwidth(&pool);
+  const uint64_t decode_bytes = text.decode_weight_bytes();
 
   nlohmann::ordered_json report;
   report["model"] = file.path();
@@ -268,11 +252,7 @@ int run_bench(const std::vector<std::string>& args) {
   report["peak_rss_mb"] = rss_mb;
   report["read_bw_gbs"] = read_bw_gbs;
   report["decode_weight_mb"] = double(decode_bytes) / 1e6;
-  report["weights_read_gbs"] = weights_read_gbs;
-  // Against the reads of the decode's own weights alternated with it; the best-of-4 read of a
-  // fresh buffer after the decode gives the second, more optimistic one.
-  report["decode_roofline_tok_s"] = weights_read_gbs * 1e9 / double(decode_bytes);
-  report["decode_roofline_best_read_tok_s"] = read_bw_gbs * 1e9 / double(decode_bytes);
+  report["decode_roofline_tok_s"] = read_bw_gbs * 1e9 / double(decode_bytes);
   report["file_mb"] = double(file.file_size()) / 1e6;
   if (flags.has("answers")) {
     report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),

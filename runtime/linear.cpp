@@ -153,9 +153,8 @@ void Linear::run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, 
   kernels::silu_mul(y, scratch, y, x.rows() * gate.out_);
 }
 
-std::span<const uint8_t> Linear::weight_span() const {
-  if (packed()) return {packed_.data(), size_t(packed_.bytes())};
-  return {reinterpret_cast<const uint8_t*>(f32_), size_t(out_ * in_) * sizeof(float)};
+uint64_t Linear::weight_bytes() const {
+  return packed() ? packed_.bytes() : uint64_t(out_) * uint64_t(in_) * sizeof(float);
 }
 
 void dequantize_packed_row(const kernels::PackedWeight& w, int64_t row, float* out) {

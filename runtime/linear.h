@@ -70,8 +70,8 @@ class Linear {
   bool integer_packed() const {
     return packed_.format() == kernels::WeightFormat::Q8_0 || packed_.format() == kernels::WeightFormat::Q4_0;
   }
-  // The weight bytes the product reads (the roofline of a memory-bound decode).
-  std::span<const uint8_t> weight_span() const;
+  // Bytes of the weight the product reads (the roofline of a memory-bound decode).
+  uint64_t weight_bytes() const;
 
  private:
   const float* f32_ = nullptr;  // [out, in] row-major, reference path

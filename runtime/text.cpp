@@ -181,16 +181,15 @@ uint64_t TextSession::kv_cache_bytes() const {
   return 2 * uint64_t(layers_.size()) * uint64_t(cache_len_) * uint64_t(kv_dim_) * value_bytes;
 }
 
-std::vector<std::span<const uint8_t>> TextSession::decode_weights() const {
-  std::vector<std::span<const uint8_t>> spans;
+uint64_t TextSession::decode_weight_bytes() const {
+  uint64_t bytes = lm_head_.weight_bytes();
   for (const Layer& l : layers_) {
     for (const Linear* m : {&l.q_proj, &l.k_proj, &l.v_proj, &l.o_proj, &l.gate_proj, &l.up_proj,
                             &l.down_proj}) {
-      spans.push_back(m->weight_span());
+      bytes += m->weight_bytes();
     }
   }
-  spans.push_back(lm_head_.weight_span());
-  return spans;
+  return bytes;
 }
 
 void TextSession::embed(int64_t id, float* out) const {

@@ -91,9 +91,8 @@ class TextSession {
   int64_t vocab_size() const { return vocab_; }
   // Threads for the packed matmuls and attention (null: the calling thread).
   void set_thread_pool(kernels::ThreadPool* pool) { pool_ = pool; }
-  // The weights one decode step reads: every matrix once (the embedding row it also reads is
-  // left out).
-  std::vector<std::span<const uint8_t>> decode_weights() const;
+  // Bytes of weights one decode step reads (every matrix once, plus one embedding row).
+  uint64_t decode_weight_bytes() const;
   // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
   void truncate(int64_t length);
   KvCache kv_cache_type() const { return kv_cache_; }  // kF32 or kF16
