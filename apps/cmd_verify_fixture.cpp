@@ -56,8 +56,7 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   taihri::VerifyOptions options;
   options.load_image = load_image;
   if (const auto kv = flags.get("kv-cache")) options.kv_cache = taihri::parse_kv_cache_type(*kv);
-  if (convert.weights == taihri::WeightScheme::kQ8 || convert.weights == taihri::WeightScheme::kQ4 ||
-      convert.weights == taihri::WeightScheme::kQ4_0) {
+  if (taihri::quantized_scheme(convert.weights)) {
     const bool q8 = convert.weights == taihri::WeightScheme::kQ8;
     const taihri::QuantizedAccuracy acc = taihri::quantized_accuracy(dir, model, options);
     const double min_cosine = q8 ? 0.999 : 0.99;

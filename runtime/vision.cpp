@@ -194,6 +194,17 @@ void VisionEncoder::run_linear(const Linear& l, LinearInput& in, const float* x,
   l.run(in, y, pool_, act);
 }
 
+void VisionEncoder::run_mlp(const Linear& fc1, const Linear& fc2, kernels::Activation act, const float* x,
+                            float* y, int64_t rows) const {
+  BlockBuffers& buf = buffers_;
+  float* inner = at_least(buf.inner, std::min(rows, kMlpRows) * fc1.out());  // [kMlpRows, fc1.out]
+  for (int64_t r0 = 0; r0 < rows; r0 += kMlpRows) {
+    const int64_t n = std::min(kMlpRows, rows - r0);
+    run_linear(fc1, buf.normed_in, x + r0 * fc1.in(), inner, n, act);
+    run_linear(fc2, buf.inner_in, inner, y + r0 * fc2.out(), n);
+  }
+}
+
 void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
                               std::span<const PatchGrid> grids, const std::vector<float>& cos,
                               const std::vector<float>& sin) const {
@@ -251,13 +262,8 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
     kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
                        dim, eps);
   });
-  const kernels::Activation gelu = tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf;
-  float* inner = at_least(buf.inner, std::min(rows, kMlpRows) * config_.intermediate_size);  // [kMlpRows, intermediate]
-  for (int64_t r0 = 0; r0 < rows; r0 += kMlpRows) {
-    const int64_t n = std::min(kMlpRows, rows - r0);
-    run_linear(b.fc1, buf.normed_in, normed + r0 * dim, inner, n, gelu);
-    run_linear(b.fc2, buf.inner_in, inner, projected + r0 * dim, n);
-  }
+  run_mlp(b.fc1, b.fc2, tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf, normed,
+          projected, rows);
   kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
   });
@@ -278,13 +284,8 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
   } else {
     kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, rows, dim, eps);
   }
-  float* inner = at_least(buf.inner, std::min(tokens, kMlpRows) * merged);  // [kMlpRows, merged]
   std::vector<float> out(size_t(tokens * m.fc2.out()));  // [tokens, out_hidden]
-  for (int64_t t0 = 0; t0 < tokens; t0 += kMlpRows) {
-    const int64_t n = std::min(kMlpRows, tokens - t0);
-    run_linear(m.fc1, buf.normed_in, normed + t0 * merged, inner, n, kernels::Activation::GeluErf);
-    run_linear(m.fc2, buf.inner_in, inner, out.data() + t0 * m.fc2.out(), n);
-  }
+  run_mlp(m.fc1, m.fc2, kernels::Activation::GeluErf, normed, out.data(), tokens);
   return out;
 }
 

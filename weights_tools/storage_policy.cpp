@@ -22,9 +22,12 @@ DType q4_linear_type(const std::string& name) {
 
 }  // namespace
 
+bool quantized_scheme(WeightScheme scheme) {
+  return scheme == WeightScheme::kQ8 || scheme == WeightScheme::kQ4 || scheme == WeightScheme::kQ4_0;
+}
+
 TensorStorage storage_for(const TensorSpec& spec, WeightScheme scheme) {
-  const bool quantized = scheme == WeightScheme::kQ8 || scheme == WeightScheme::kQ4 ||
-                         scheme == WeightScheme::kQ4_0;
+  const bool quantized = quantized_scheme(scheme);
   const DType plain = scheme == WeightScheme::kBF16 ? DType::BF16 : DType::F32;
   switch (spec.role) {
     case TensorRole::kEmbedding:

@@ -6,8 +6,8 @@
 //   file.
 // q4: the text decoder's Linear layers in q4_0 (rows16), except those of its first layer, and
 //   every Linear layer of the vision tower (blocks, merger, deepstack mergers), which are q8_0.
-//   On the tiny fixture that takes the logits' cosine from 0.982 (all q4_0) to 0.995 (0.994 mean
-//   over 12 perturbed quantizations, none under 0.990; docs/performance.md): the first decoder
+//   On the tiny fixture that takes the logits' cosine from 0.982 (all q4_0) to 0.9945 (0.993 mean
+//   over 12 perturbed quantizations, worst 0.991; docs/performance.md): the first decoder
 //   layer alone was half of the q4 error. The ViT is compute-bound, so its q8_0 weights cost
 //   file size but no time (the q8_0 and q4_0 GEMM tiles run within a few percent of each
 //   other); the first layer adds 1/28 of the 2B decoder's q4 bytes again to each decode step.
@@ -40,6 +40,9 @@ struct TensorStorage {
 
   bool packed() const { return layout != 0; }
 };
+
+// q8, q4 and q4_0: the schemes whose matrices the integer kernels read.
+bool quantized_scheme(WeightScheme scheme);
 
 TensorStorage storage_for(const TensorSpec& spec, WeightScheme scheme);
 
