@@ -27,6 +27,7 @@
 #include "kernels/dispatch.h"
 #include "kernels/roofline.h"
 #include "kernels/thread_pool.h"
+#include "runtime/generate.h"
 #include "runtime/model_file.h"
 #include "runtime/preprocess.h"
 #include "taihri/geometry.h"
@@ -138,10 +139,6 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
   return rows;
 }
 
-int64_t argmax(const std::vector<float>& row) {
-  return int64_t(std::max_element(row.begin(), row.end()) - row.begin());
-}
-
 int run_bench(const std::vector<std::string>& args) {
   taihri::app::Flags flags(
       args, {"model", "image-size", "camera", "fx", "prompt-tokens", "gen-tokens", "threads", "json", "kv-cache"},
@@ -214,7 +211,9 @@ int run_bench(const std::vector<std::string>& args) {
   for (long long i = 0; i < prompt_tokens; ++i) ids.push_back(token(rng));
   const taihri::RopeIndex rope = taihri::get_rope_index(
       ids, grids, config.vision.spatial_merge_size, config.tokens.image_token_id);
-  // As for vision: the first prefill touches the mapped weights and grows the buffers.
+  // As for vision: the first prefill touches the mapped weights and grows the buffers; the KV
+  // cache is sized once for the prompt and the generated tokens, as Session::run does.
+  text.reserve(int64_t(ids.size()) + gen_tokens);
   Clock::time_point prefill_start = Clock::now();
   std::vector<float> logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
   const double prefill_first_ms = ms_since(prefill_start);
@@ -223,9 +222,17 @@ int run_bench(const std::vector<std::string>& args) {
   logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
   const double prefill_ms = ms_since(prefill_start);
 
-  const Clock::time_point decode_start = Clock::now();
-  for (long long i = 0; i < gen_tokens; ++i) logits = text.decode_step(argmax(logits));
-  const double decode_ms = ms_since(decode_start);
+  // And for decode: the first run writes cache rows no pass has touched (page faults, 8-15 us
+  // each on this project's VM); the second, over the same tokens, is a later request's.
+  auto decode = [&] {
+    const Clock::time_point start = Clock::now();
+    std::span<const float> last = logits;
+    for (long long i = 0; i < gen_tokens; ++i) last = text.decode_step(taihri::argmax(last));
+    return ms_since(start);
+  };
+  const double decode_first_ms = decode();
+  text.truncate(int64_t(ids.size()));
+  const double decode_ms = decode();
   const double rss_mb = peak_rss_mb();
 
   const double read_bw_gbs = taihri::kernels::measure_read_bandwidth(&pool);
@@ -245,6 +252,7 @@ int run_bench(const std::vector<std::string>& args) {
   report["prefill_tok_s"] = double(ids.size()) / (prefill_ms / 1e3);
   report["prefill_first_tok_s"] = double(ids.size()) / (prefill_first_ms / 1e3);
   report["decode_tok_s"] = double(gen_tokens) / (decode_ms / 1e3);
+  report["decode_first_tok_s"] = double(gen_tokens) / (decode_first_ms / 1e3);
   report["kv_cache"] = taihri::kv_cache_type_name(text.kv_cache_type());
   report["kv_cache_mb"] = double(text.kv_cache_bytes()) / 1e6;
   report["ttft_ms"] = vision_ms + prefill_ms;

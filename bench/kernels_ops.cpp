@@ -103,6 +103,24 @@ void register_ops_benchmarks() {
                                  n_k - 1);
       });
     });
+    // A decode step's GQA group: the query heads of one KV head in one call (2 for the 2B, 4 for
+    // the 4B), rows head_dim apart, against 512 tokens of an f16 cache.
+    for (int64_t group : {2, 4}) {
+      register_op("op_attention_f16kv/decode_group:" + std::to_string(group) + "/n_k:512/d:128", isa,
+                  [isa, group](benchmark::State& st) {
+        const int64_t n_k = 512, d = 128;
+        const std::vector<float> q = wave(size_t(group * d), 0.3f), k = wave(size_t(n_k * d), 0.3f),
+                                 v = wave(size_t(n_k * d), 1.0f);
+        std::vector<uint16_t> k16(k.size()), v16(v.size());
+        kernels::f32_to_f16_row(k.data(), k16.data(), int64_t(k.size()));
+        kernels::f32_to_f16_row(v.data(), v16.data(), int64_t(v.size()));
+        std::vector<float> out(q.size());
+        timed(st, isa, double(2 * n_k * d) * 2, 4.0 * double(group * n_k * d), [&] {
+          kernels::attention_f16kv(q.data(), d, k16.data(), v16.data(), d, out.data(), d, group, n_k, d, 0.088f,
+                                   false, 0);
+        });
+      });
+    }
     register_op("op_attention/vit/n:1024/d:64", isa, [isa](benchmark::State& st) {
       const int64_t n = 1024, d = 64;
       const std::vector<float> q = wave(size_t(n * d), 0.3f), k = wave(size_t(n * d), 0.3f), v = wave(size_t(n * d), 1.0f);

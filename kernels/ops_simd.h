@@ -176,14 +176,29 @@ struct SimdOps {
     }
   }
 
-  // The online-softmax attention of ops_generic.cpp with the dot products, the exponentials and
-  // the value accumulation vectorised; K/V rows of T = float or f16 (uint16_t).
+  // The attention of ops_generic.cpp vectorised, over K/V rows of T = float or f16 (uint16_t), by
+  // one of three paths: many queries in register tiles (attention_blocked); rows that all see
+  // every key together (attention_shared: the query heads of one KV head in a decode step);
+  // otherwise row by row with the online softmax.
   template <class T>
   static void attention(const float* q, int64_t q_stride, const T* k, const T* v, int64_t kv_stride,
                         float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim,
                         float scale, bool causal, int64_t q_pos0) {
     if (n_q >= kBlockedMinQueries && head_dim % W == 0 && head_dim <= kMaxBlockedHeadDim) {
       attention_blocked(q, q_stride, k, v, kv_stride, out, out_stride, n_q, n_k, head_dim, scale, causal, q_pos0);
+      return;
+    }
+    if (!causal || q_pos0 + 1 >= n_k) {
+      for (int64_t i0 = 0; i0 < n_q; i0 += kSharedRows) {
+        const float* qi = q + i0 * q_stride;
+        float* oi = out + i0 * out_stride;
+        switch (std::min(kSharedRows, n_q - i0)) {
+          case 1: attention_shared<1>(qi, q_stride, k, v, kv_stride, oi, out_stride, n_k, head_dim, scale); break;
+          case 2: attention_shared<2>(qi, q_stride, k, v, kv_stride, oi, out_stride, n_k, head_dim, scale); break;
+          case 3: attention_shared<3>(qi, q_stride, k, v, kv_stride, oi, out_stride, n_k, head_dim, scale); break;
+          default: attention_shared<4>(qi, q_stride, k, v, kv_stride, oi, out_stride, n_k, head_dim, scale); break;
+        }
+      }
       return;
     }
     constexpr int64_t kKeyTile = 64;
@@ -231,6 +246,110 @@ struct SimdOps {
       float* oi = out + i * out_stride;
       const float inv = visible > 0 ? 1.0f / running_sum : 0.0f;
       for (int64_t d = 0; d < head_dim; ++d) oi[d] = acc[d] * inv;
+    }
+  }
+
+  // Lane t of the result is the sum of the lanes of rows[t] (W batches). xsimd 13's AVX-512
+  // haddp returns the sums of rows 0 1 4 5 2 3 6 7 8 9 12 13 10 11 14 15 in that order, a
+  // permutation that is its own inverse, so the rows go in permuted (EveryIsa.Attention fails
+  // should a later xsimd return them in order).
+  static B lane_sums(const B* rows) {
+    if constexpr (W == 16) {
+      constexpr int kOrder[16] = {0, 1, 4, 5, 2, 3, 6, 7, 8, 9, 12, 13, 10, 11, 14, 15};
+      B reordered[16];
+      for (int t = 0; t < 16; ++t) reordered[t] = rows[kOrder[t]];
+      return xsimd::haddp(reordered);
+    } else {
+      return xsimd::haddp(rows);
+    }
+  }
+
+  // Rows that see every key (the query heads of one KV head in a decode step): each K and V row
+  // is loaded and widened once for all of them. The scores of all keys are kept ([R, n_k]), so
+  // the softmax is the plain two-pass one, and the value pass keeps R x C output vectors in
+  // registers over every key.
+  static constexpr int64_t kSharedRows = 4;
+
+  template <int64_t R, class T>
+  static void attention_shared(const float* q, int64_t q_stride, const T* k, const T* v, int64_t kv_stride,
+                               float* out, int64_t out_stride, int64_t n_k, int64_t hd, float scale) {
+    if (n_k <= 0) {
+      for (int64_t r = 0; r < R; ++r) std::fill(out + r * out_stride, out + r * out_stride + hd, 0.0f);
+      return;
+    }
+    thread_local std::vector<float> score_buf;  // [R, n_k]
+    if (score_buf.size() < size_t(R * n_k)) score_buf.resize(size_t(R * n_k));
+    float* p = score_buf.data();
+    const int64_t hd_vec = hd / W * W;
+    // Scores of W keys at a time, one row at a time: W accumulators, then one transposing sum
+    // (haddp) instead of a horizontal sum per key; the block's K rows stay in L1 across rows.
+    int64_t j0 = 0;
+    for (; j0 + W <= n_k; j0 += W) {
+      // The cache streams from DRAM in decode: the next block of K, and this block of V for the
+      // value pass (decode attention 45 -> 37 us per layer of the 2B at 300 tokens).
+      for (int64_t line = 0; line < W * hd * int64_t(sizeof(T)); line += 64) {
+        if (j0 + 2 * W <= n_k) __builtin_prefetch(reinterpret_cast<const char*>(k + (j0 + W) * kv_stride) + line);
+        __builtin_prefetch(reinterpret_cast<const char*>(v + j0 * kv_stride) + line);
+      }
+      for (int64_t r = 0; r < R; ++r) {
+        const float* qr = q + r * q_stride;
+        B acc[W];
+        for (int64_t t = 0; t < W; ++t) acc[t] = B(0.0f);
+        for (int64_t d = 0; d < hd_vec; d += W) {
+          const B qb = B::load_unaligned(qr + d);
+          for (int64_t t = 0; t < W; ++t) acc[t] = xsimd::fma(qb, load(k + (j0 + t) * kv_stride + d), acc[t]);
+        }
+        alignas(64) float tail[W] = {};
+        for (int64_t t = 0; t < W && hd_vec < hd; ++t) {
+          const T* kj = k + (j0 + t) * kv_stride;
+          for (int64_t d = hd_vec; d < hd; ++d) tail[t] += qr[d] * widen(kj[d]);
+        }
+        ((lane_sums(acc) + B::load_aligned(tail)) * B(scale)).store_unaligned(p + r * n_k + j0);
+      }
+    }
+    for (int64_t j = j0; j < n_k; ++j) {
+      const T* kj = k + j * kv_stride;
+      for (int64_t r = 0; r < R; ++r) {
+        B acc(0.0f);
+        for (int64_t d = 0; d < hd_vec; d += W) acc = xsimd::fma(B::load_unaligned(q + r * q_stride + d), load(kj + d), acc);
+        float s = xsimd::reduce_add(acc);
+        for (int64_t d = hd_vec; d < hd; ++d) s += q[r * q_stride + d] * widen(kj[d]);
+        p[r * n_k + j] = s * scale;
+      }
+    }
+    for (int64_t r = 0; r < R; ++r) softmax(p + r * n_k, n_k);
+    constexpr int64_t C = R <= 2 ? 8 : 4;
+    int64_t dc = 0;
+    for (; dc + C * W <= hd; dc += C * W) shared_values<R, C>(v, kv_stride, n_k, dc, p, out, out_stride);
+    for (; dc + W <= hd; dc += W) shared_values<R, 1>(v, kv_stride, n_k, dc, p, out, out_stride);
+    for (; dc < hd; ++dc) {
+      for (int64_t r = 0; r < R; ++r) {
+        float s = 0.0f;
+        for (int64_t j = 0; j < n_k; ++j) s += p[r * n_k + j] * widen(v[j * kv_stride + dc]);
+        out[r * out_stride + dc] = s;
+      }
+    }
+  }
+
+  // out[r, dc .. dc + C*W) = sum over all keys j of p[r, j] v[j].
+  template <int64_t R, int64_t C, class T>
+  static void shared_values(const T* v, int64_t kv_stride, int64_t n_k, int64_t dc, const float* p, float* out,
+                            int64_t out_stride) {
+    B acc[R][C];
+    for (int64_t r = 0; r < R; ++r) {
+      for (int64_t c = 0; c < C; ++c) acc[r][c] = B(0.0f);
+    }
+    for (int64_t j = 0; j < n_k; ++j) {
+      const T* vj = v + j * kv_stride + dc;
+      B vv[C];
+      for (int64_t c = 0; c < C; ++c) vv[c] = load(vj + c * W);
+      for (int64_t r = 0; r < R; ++r) {
+        const B pb(p[r * n_k + j]);
+        for (int64_t c = 0; c < C; ++c) acc[r][c] = xsimd::fma(pb, vv[c], acc[r][c]);
+      }
+    }
+    for (int64_t r = 0; r < R; ++r) {
+      for (int64_t c = 0; c < C; ++c) acc[r][c].store_unaligned(out + r * out_stride + dc + c * W);
     }
   }
 

@@ -47,7 +47,10 @@ Generation generate_greedy(TextSession& session, std::span<const int64_t> prompt
       result.stopped = true;
       break;
     }
-    if (step + 1 < options.max_new_tokens) logits = session.decode_step(token);
+    if (step + 1 < options.max_new_tokens) {
+      const std::span<const float> next = session.decode_step(token);
+      logits.assign(next.begin(), next.end());
+    }
   }
   return result;
 }

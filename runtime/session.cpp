@@ -216,6 +216,7 @@ Result Session::Impl::run(const Request& request) {
   if (!(penalty > 0) || !std::isfinite(penalty)) throw Error("the repetition penalty must be positive");
 
   text->truncate(0);
+  text->reserve(int64_t(ids.size()) + max_new);
   RopeIndex rope = get_rope_index(ids, std::span(&grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id);
   std::vector<int64_t> generated;
   if (options.constrained) {

@@ -166,14 +166,6 @@ TextSession::TextSession(const Weights& weights, KvCache kv_cache)
     l.down_proj = Linear::resolve(weights_, p + ".mlp.down_proj.weight", "", d, inter);
     layers_.push_back(l);
   }
-  const size_t cache_heads = layers_.size() * size_t(c.num_key_value_heads);
-  if (kv_cache_ == KvCache::kF16) {
-    k_cache_f16_.resize(cache_heads);
-    v_cache_f16_.resize(cache_heads);
-  } else {
-    k_cache_.resize(cache_heads);
-    v_cache_.resize(cache_heads);
-  }
 }
 
 uint64_t TextSession::kv_cache_bytes() const {
@@ -206,14 +198,31 @@ void TextSession::truncate(int64_t length) {
     throw Error("cannot truncate a KV cache of " + std::to_string(cache_len_) + " tokens to " +
                 std::to_string(length));
   }
-  const size_t rows = size_t(length * config_.head_dim);
-  for (auto* cache : {&k_cache_, &v_cache_}) {
-    for (auto& head : *cache) head.resize(rows);
-  }
-  for (auto* cache : {&k_cache_f16_, &v_cache_f16_}) {
-    for (auto& head : *cache) head.resize(rows);
-  }
   cache_len_ = length;
+}
+
+template <class T>
+void TextSession::grow(KvSlots<T>& slots, int64_t capacity) {
+  const size_t n_slots = layers_.size() * size_t(config_.num_key_value_heads);
+  const size_t slot_values = size_t(capacity * config_.head_dim);
+  const size_t kept = size_t(cache_len_ * config_.head_dim);
+  KvSlots<T> grown{std::unique_ptr<T[]>(new T[n_slots * slot_values]),
+                   std::unique_ptr<T[]>(new T[n_slots * slot_values])};
+  for (size_t s = 0; s < n_slots && kept; ++s) {
+    std::copy_n(slot(slots.k, s), kept, grown.k.get() + s * slot_values);
+    std::copy_n(slot(slots.v, s), kept, grown.v.get() + s * slot_values);
+  }
+  slots = std::move(grown);
+}
+
+void TextSession::reserve(int64_t tokens) {
+  if (tokens <= kv_capacity_) return;
+  if (kv_cache_ == KvCache::kF16) {
+    grow(kv_f16_, tokens);
+  } else {
+    grow(kv_f32_, tokens);
+  }
+  kv_capacity_ = tokens;
 }
 
 namespace {
@@ -225,20 +234,14 @@ T* at_least(std::vector<T>& v, int64_t n) {
   return v.data();
 }
 
-// Appends n rows of head_dim values (row i at src + i * src_stride) to one head's cache
-// [past, head_dim] -> [past + n, head_dim], converting to f16 where the cache holds it.
-void append_rows(std::vector<float>& cache, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
-  const size_t past = cache.size();
-  cache.resize(past + size_t(n * head_dim));
-  for (int64_t i = 0; i < n; ++i) std::copy_n(src + i * src_stride, head_dim, cache.data() + past + size_t(i * head_dim));
+// Writes n rows of head_dim values (row i at src + i * src_stride) into one head's cache slot
+// [capacity, head_dim] from row `past` on, converting to f16 where the cache holds it.
+void write_rows(float* slot, int64_t past, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
+  for (int64_t i = 0; i < n; ++i) std::copy_n(src + i * src_stride, head_dim, slot + (past + i) * head_dim);
 }
 
-void append_rows(std::vector<uint16_t>& cache, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
-  const size_t past = cache.size();
-  cache.resize(past + size_t(n * head_dim));
-  for (int64_t i = 0; i < n; ++i) {
-    kernels::f32_to_f16_row(src + i * src_stride, cache.data() + past + size_t(i * head_dim), head_dim);
-  }
+void write_rows(uint16_t* slot, int64_t past, const float* src, int64_t src_stride, int64_t n, int64_t head_dim) {
+  for (int64_t i = 0; i < n; ++i) kernels::f32_to_f16_row(src + i * src_stride, slot + (past + i) * head_dim, head_dim);
 }
 
 }  // namespace
@@ -298,15 +301,14 @@ std::span<const float> TextSession::run(std::span<const int64_t> ids, const Visi
   return forward(n, rope.positions, image_rows, image, want, trace);
 }
 
-std::vector<float> TextSession::decode_step(int64_t id) {
+std::span<const float> TextSession::decode_step(int64_t id) {
   // Qwen3VLModel.forward (cached step): position = cache_position + rope_deltas on all axes.
   const int64_t pos = cache_len_ + rope_delta_;
   RopeIndex rope;
   rope.length = 1;
   rope.rope_delta = rope_delta_;
   rope.positions = {pos, pos, pos};
-  const std::span<const float> logits = run(std::span(&id, 1), nullptr, rope, {1, {}});
-  return std::vector<float>(logits.begin(), logits.end());
+  return run(std::span(&id, 1), nullptr, rope, {1, {}});
 }
 
 void TextSession::attention(const Layer& layer, int64_t index, LinearInput& normed, int64_t n,
@@ -319,6 +321,7 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   float* q = at_least(buffers_.q, n * q_dim_);  // [n, heads * head_dim]
   const bool f16 = kv_cache_ == KvCache::kF16;
   const int64_t past = cache_len_;
+  if (past + n > kv_capacity_) reserve(std::max({past + n, 2 * kv_capacity_, int64_t(64)}));
   float* k = at_least(buffers_.k, n * kv_dim_);  // [n, kv_heads * head_dim]
   float* v = at_least(buffers_.v, n * kv_dim_);
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
@@ -338,32 +341,40 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   });
   const size_t first_head = size_t(index * kv_heads);
   for (int64_t g = 0; g < kv_heads; ++g) {
+    const size_t s = first_head + size_t(g);
     if (f16) {
-      append_rows(k_cache_f16_[first_head + size_t(g)], k + g * hd, kv_dim_, n, hd);
-      append_rows(v_cache_f16_[first_head + size_t(g)], v + g * hd, kv_dim_, n, hd);
+      write_rows(slot(kv_f16_.k, s), past, k + g * hd, kv_dim_, n, hd);
+      write_rows(slot(kv_f16_.v, s), past, v + g * hd, kv_dim_, n, hd);
     } else {
-      append_rows(k_cache_[first_head + size_t(g)], k + g * hd, kv_dim_, n, hd);
-      append_rows(v_cache_[first_head + size_t(g)], v + g * hd, kv_dim_, n, hd);
+      write_rows(slot(kv_f32_.k, s), past, k + g * hd, kv_dim_, n, hd);
+      write_rows(slot(kv_f32_.v, s), past, v + g * hd, kv_dim_, n, hd);
     }
   }
   // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
   float* attn = at_least(buffers_.attn, n * q_dim_);  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
-  auto head = [&](int64_t h) {
-    const size_t g = first_head + size_t(h / group);
+  // One token sees the whole cache: the group's query heads are one call (rows of head_dim),
+  // so each K/V row is read once for all of them. Otherwise one causal call per query head.
+  const bool one_token = n == 1;
+  auto task = [&](int64_t t) {
+    const int64_t h = one_token ? t * group : t;
+    const size_t s = first_head + size_t(h / group);
+    const int64_t rows = one_token ? group : n;
+    const int64_t stride = one_token ? hd : q_dim_;
     if (f16) {
-      kernels::attention_f16kv(q + h * hd, q_dim_, k_cache_f16_[g].data(), v_cache_f16_[g].data(), hd,
-                               attn + h * hd, q_dim_, n, past + n, hd, scale, true, past);
+      kernels::attention_f16kv(q + h * hd, stride, slot(kv_f16_.k, s), slot(kv_f16_.v, s), hd, attn + h * hd,
+                               stride, rows, past + n, hd, scale, !one_token, past);
     } else {
-      kernels::attention_f32(q + h * hd, q_dim_, k_cache_[g].data(), v_cache_[g].data(), hd, attn + h * hd,
-                             q_dim_, n, past + n, hd, scale, true, past);
+      kernels::attention_f32(q + h * hd, stride, slot(kv_f32_.k, s), slot(kv_f32_.v, s), hd, attn + h * hd,
+                             stride, rows, past + n, hd, scale, !one_token, past);
     }
   };
+  const int64_t tasks = one_token ? kv_heads : heads;
   if (pool_) {
-    pool_->parallel_for(heads, head);
+    pool_->parallel_for(tasks, task);
   } else {
-    for (int64_t h = 0; h < heads; ++h) head(h);
+    for (int64_t t = 0; t < tasks; ++t) task(t);
   }
   buffers_.attn_in.set(attn, n, q_dim_);
   layer.o_proj.run(buffers_.attn_in, out, pool_);

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <memory>
 #include <vector>
 
 #include "runtime/linear.h"
@@ -69,8 +70,8 @@ class TextSession {
                              TextTrace* trace = nullptr);
 
   // One token at cache index cache_len(), position cache_len() + rope_delta on all three axes.
-  // Returns [vocab] logits.
-  std::vector<float> decode_step(int64_t id);
+  // Returns [vocab] logits in the session's buffer, valid until the next pass.
+  std::span<const float> decode_step(int64_t id);
 
   // Which logits a pass computes: every vocabulary row of the last `rows` ids, or, when `only_ids`
   // is not empty, just those ids of the last one (a sparse lm_head: only the weight rows that hold
@@ -95,6 +96,10 @@ class TextSession {
   uint64_t decode_weight_bytes() const;
   // Drops cached tokens beyond `length` (to re-run generation from the same prompt).
   void truncate(int64_t length);
+  // Makes room for `tokens` cached tokens, so passes up to that length allocate nothing. Without
+  // it the cache grows by doubling, copying what it holds.
+  void reserve(int64_t tokens);
+  int64_t kv_capacity() const { return kv_capacity_; }
   KvCache kv_cache_type() const { return kv_cache_; }  // kF32 or kF16
   // Bytes the KV cache holds for its cache_len() tokens.
   uint64_t kv_cache_bytes() const;
@@ -148,13 +153,25 @@ class TextSession {
   Linear lm_head_;                       // [vocab, hidden]; embed_tokens when tied
   const float* final_norm_ = nullptr;    // [hidden]
   std::vector<Layer> layers_;
-  // KV cache per layer and KV head, [layer * kv_heads + head] -> [cache_len, head_dim], k after
-  // q/k-norm and rotation; the f32 vectors or the f16 ones, as kv_cache_ says. Head-major, so
-  // the keys one head attends to are contiguous: rows of [cache_len, kv_heads * head_dim] sat
-  // 4 KiB apart for the 2B model, one cache miss per key at long contexts.
+  // K and V caches: per layer and KV head a slot of capacity rows of head_dim values,
+  // [layers * kv_heads, capacity, head_dim] (slot layer * kv_heads + head), k after q/k-norm and
+  // rotation. Head-major, so the keys one head attends to are contiguous: rows of [cache_len,
+  // kv_heads * head_dim] sat 4 KiB apart for the 2B model, one cache miss per key at long
+  // contexts. Left uninitialised, so pages past the tokens written are never touched.
+  template <class T>
+  struct KvSlots {
+    std::unique_ptr<T[]> k, v;
+  };
+  template <class T>
+  void grow(KvSlots<T>& slots, int64_t capacity);
+  template <class T>
+  T* slot(const std::unique_ptr<T[]>& cache, size_t index) const {
+    return cache.get() + index * size_t(kv_capacity_ * config_.head_dim);
+  }
   KvCache kv_cache_;
-  std::vector<std::vector<float>> k_cache_, v_cache_;
-  std::vector<std::vector<uint16_t>> k_cache_f16_, v_cache_f16_;
+  KvSlots<float> kv_f32_;      // kF32
+  KvSlots<uint16_t> kv_f16_;   // kF16: IEEE binary16
+  int64_t kv_capacity_ = 0;
   int64_t cache_len_ = 0;
   int64_t rope_delta_ = 0;
   Buffers buffers_;

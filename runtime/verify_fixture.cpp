@@ -232,7 +232,7 @@ std::vector<float> teacher_forced_logits(TextSession& session, int64_t prompt_le
   session.truncate(prompt_len);
   std::vector<float> rows = last_logits;
   for (size_t s = 1; s < reference.size(); ++s) {
-    const std::vector<float> next = session.decode_step(reference[s - 1]);
+    const std::span<const float> next = session.decode_step(reference[s - 1]);
     rows.insert(rows.end(), next.begin(), next.end());
   }
   return rows;

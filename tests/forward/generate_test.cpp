@@ -55,7 +55,8 @@ TEST(GenerateGreedy, PenaltySteersTheChoiceAndStopsOnStopIds) {
   std::vector<float> step = logits;
   for (size_t s = 0; s < g.tokens.size(); ++s) {
     ASSERT_EQ(g.tokens[s], argmax(step)) << s;
-    step = session.decode_step(g.tokens[s]);
+    const std::span<const float> next = session.decode_step(g.tokens[s]);
+    step.assign(next.begin(), next.end());
   }
 
   // With a strong penalty each step is the argmax of the penalised row (prompt ids included).
@@ -71,7 +72,8 @@ TEST(GenerateGreedy, PenaltySteersTheChoiceAndStopsOnStopIds) {
     apply_repetition_penalty(processed, history, 3.0f);
     ASSERT_EQ(p.tokens[s], argmax(processed)) << s;
     history.push_back(p.tokens[s]);
-    step = session.decode_step(p.tokens[s]);
+    const std::span<const float> next = session.decode_step(p.tokens[s]);
+    step.assign(next.begin(), next.end());
   }
 
   // A stop id ends generation and is kept as the last token.

@@ -249,7 +249,7 @@ TEST_P(TextDecoder, MatchesNaiveReferenceAndCacheMatchesPrefill) {
   const RopeIndex full_rope = get_rope_index(full, {&grid, 1}, 2, 150);
   const Matrix full_ref = naive_decoder(weights, full, full_rope, &image);
   for (size_t s = 0; s < continuation.size(); ++s) {
-    const std::vector<float> step = session.decode_step(continuation[s]);
+    const std::span<const float> step = session.decode_step(continuation[s]);
     const int64_t row = L + int64_t(s);
     for (int64_t i = 0; i < V; ++i) ASSERT_NEAR(step[i], full_ref[row * V + i], 2e-5) << s;
   }
@@ -257,7 +257,7 @@ TEST_P(TextDecoder, MatchesNaiveReferenceAndCacheMatchesPrefill) {
 
   // Rewinding the cache reproduces the first decode step exactly.
   session.truncate(L);
-  const std::vector<float> again = session.decode_step(continuation[0]);
+  const std::span<const float> again = session.decode_step(continuation[0]);
   for (int64_t i = 0; i < V; ++i) ASSERT_NEAR(again[i], full_ref[L * V + i], 2e-5);
 }
 
@@ -290,7 +290,7 @@ TEST(TextDecoder, F16CacheDecodesLikeItsPrefillAndNearTheF32Reference) {
   f16.prefill(ids, &image, rope);
   double largest_rounding_effect = 0;
   for (size_t s = 0; s < continuation.size(); ++s) {
-    const std::vector<float> step = f16.decode_step(continuation[s]);
+    const std::span<const float> step = f16.decode_step(continuation[s]);
     const int64_t row = L + int64_t(s);
     for (int64_t i = 0; i < V; ++i) {
       ASSERT_NEAR(step[size_t(i)], full_f16[size_t(row * V + i)], 2e-5) << s;
@@ -302,6 +302,40 @@ TEST(TextDecoder, F16CacheDecodesLikeItsPrefillAndNearTheF32Reference) {
   EXPECT_GT(largest_rounding_effect, 0.0) << "the f16 cache rounded nothing";
   EXPECT_EQ(f16.kv_cache_bytes(), f16_full.kv_cache_bytes());
   EXPECT_EQ(2 * f16_full.kv_cache_bytes(), f32.kv_cache_bytes());
+}
+
+// The cache starts at 64 tokens and doubles, copying every head's rows into the larger slots:
+// decoding past that point gives bit for bit the logits of a session that reserved room for the
+// whole sequence first, and the last step matches the prefill of the whole sequence.
+TEST(TextDecoder, CacheGrowsPastItsCapacityKeepingEveryRow) {
+  const ModelConfig config = test::tiny_config();
+  const ModelFile file = test::random_model(config, 33);
+  const Weights weights(file);
+  const int64_t V = config.text.vocab_size;
+  const std::vector<int64_t> prompt = {3, 17, 42, 148, 9};
+  std::vector<int64_t> full = prompt;
+  for (int64_t i = 0; i < 80; ++i) full.push_back((i * 37 + 11) % 148);
+  for (KvCache type : {KvCache::kF32, KvCache::kF16}) {
+    TextSession growing(weights, type), reserved(weights, type), whole(weights, type);
+    reserved.reserve(200);
+    const RopeIndex rope = get_rope_index(prompt, {}, 2, 150);
+    const std::vector<float> a0 = growing.prefill(prompt, nullptr, rope);
+    const std::vector<float> b0 = reserved.prefill(prompt, nullptr, rope);
+    ASSERT_EQ(a0, b0);
+    EXPECT_EQ(growing.kv_capacity(), 64);
+    std::vector<float> last;
+    for (size_t s = prompt.size(); s < full.size(); ++s) {
+      const std::span<const float> a = growing.decode_step(full[s]);
+      last.assign(a.begin(), a.end());
+      const std::span<const float> b = reserved.decode_step(full[s]);
+      ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin(), b.end())) << "step " << s;
+    }
+    EXPECT_EQ(growing.kv_capacity(), 128);
+    EXPECT_EQ(reserved.kv_capacity(), 200);
+    EXPECT_EQ(growing.cache_len(), int64_t(full.size()));
+    const std::vector<float> ref = whole.prefill(full, nullptr, get_rope_index(full, {}, 2, 150));
+    for (int64_t i = 0; i < V; ++i) ASSERT_NEAR(last[size_t(i)], ref[size_t(i)], 2e-5) << kv_cache_type_name(type);
+  }
 }
 
 TEST(TextDecoder, KvCacheTypeFollowsTheWeights) {

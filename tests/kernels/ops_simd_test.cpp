@@ -97,13 +97,15 @@ TEST_F(EveryIsa, NormsAndRope) {
 TEST_F(EveryIsa, Attention) {
   for (Isa isa : supported_isas()) {
     set_isa(isa);
-    // Few queries (row by row) and many (blocks of 4 with a partial one), head_dim a multiple of
-    // 16 or not, one query (decode).
+    // Few queries (row by row; without the causal mask, rows that share every key: blocks of up
+    // to 4 rows, keys in blocks of the vector width and a ragged rest) and many (blocks of 4
+    // with a partial one), head_dim a multiple of 16 or not, one query (decode), one key.
     struct Shape {
       int64_t n_q, n_k, head_dim, stride;
     };
     for (const Shape sh : {Shape{5, 150, 72, 80}, Shape{21, 130, 64, 192}, Shape{16, 70, 128, 128},
-                           Shape{18, 90, 72, 80}, Shape{1, 40, 64, 64}})
+                           Shape{18, 90, 72, 80}, Shape{1, 40, 64, 64}, Shape{2, 1, 128, 128},
+                           Shape{3, 33, 20, 24}, Shape{4, 300, 128, 256}})
     for (bool causal : {false, true}) {
       const int64_t n_q = sh.n_q, n_k = sh.n_k, head_dim = sh.head_dim, stride = sh.stride;
       const std::vector<float> q = values(size_t(n_q * stride), 1, 0.5f), k = values(size_t(n_k * stride), 2, 0.5f),
