@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "bench/kernels_bench.h"
+#include "kernels/attention_q8.h"
 #include "kernels/dispatch.h"
 #include "kernels/ops.h"
 
@@ -121,14 +122,27 @@ void register_ops_benchmarks() {
         });
       });
     }
-    register_op("op_attention/vit/n:1024/d:64", isa, [isa](benchmark::State& st) {
-      const int64_t n = 1024, d = 64;
+    // ViT: a 448x448 image (1,024 patches) and the TAIHRI frame of a 640x480, f = 600 camera
+    // (3,300 patches), one head.
+    for (int64_t n : {1024, 3300}) {
+    register_op("op_attention/vit/n:" + std::to_string(n) + "/d:64", isa, [isa, n](benchmark::State& st) {
+      const int64_t d = 64;
       const std::vector<float> q = wave(size_t(n * d), 0.3f), k = wave(size_t(n * d), 0.3f), v = wave(size_t(n * d), 1.0f);
       std::vector<float> out(size_t(n * d));
       timed(st, isa, 0, 4.0 * double(n) * double(n) * double(d), [&] {
         kernels::attention_f32(q.data(), d, k.data(), v.data(), d, out.data(), d, n, n, d, 0.125f, false, 0);
       });
     });
+    // The same as two int8 products (the ViT of q8/q4 models).
+    register_op("op_attention_q8/vit/n:" + std::to_string(n) + "/d:64", isa, [isa, n](benchmark::State& st) {
+      const int64_t d = 64;
+      const std::vector<float> q = wave(size_t(n * d), 0.3f), k = wave(size_t(n * d), 0.3f), v = wave(size_t(n * d), 1.0f);
+      std::vector<float> out(size_t(n * d));
+      timed(st, isa, 0, 4.0 * double(n) * double(n) * double(d), [&] {
+        kernels::attention_q8(q.data(), d, k.data(), v.data(), d, out.data(), d, n, n, d, 0.125f);
+      });
+    });
+    }
   }
 }
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include "kernels/attention_q8.h"
 #include "kernels/ops.h"
 #include "kernels/thread_pool.h"
 #include "taihri/error.h"
@@ -240,11 +241,18 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   for (const PatchGrid& g : grids) {
     for (int64_t f = 0; f < g.t; ++f) {
       const int64_t len = g.h * g.w;
+      // Quantized models run the scores and the values as int8 products as well (their
+      // Linear layers already round the activations so), f32 models the reference's f32.
+      const bool int8 = b.qkv.integer_packed();
       auto head = [&](int64_t h) {
         const float* q = qkv + start * 3 * dim + h * head_dim_;
-        kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim,
-                               attn + start * dim + h * head_dim_, dim, len, len, head_dim_,
-                               scale, false, 0);
+        float* o = attn + start * dim + h * head_dim_;
+        if (int8) {
+          kernels::attention_q8(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim, o, dim, len, len, head_dim_, scale);
+        } else {
+          kernels::attention_f32(q, 3 * dim, q + dim, q + 2 * dim, 3 * dim, o, dim, len, len, head_dim_, scale,
+                                 false, 0);
+        }
       };
       if (pool_) {
         pool_->parallel_for(heads, head);

@@ -7,6 +7,7 @@
 #include <random>
 #include <vector>
 
+#include "kernels/attention_q8.h"
 #include "kernels/dispatch.h"
 #include "kernels/ops.h"
 #include "kernels/ops_generic.h"
@@ -128,6 +129,49 @@ TEST_F(EveryIsa, Attention) {
                               scale, causal, n_k - n_q);
       expect_close(c, a, 1e-5f, 1e-5f, causal ? "attention_f16kv causal" : "attention_f16kv", isa);
       expect_close(c, b, 2e-3f, 4e-3f, "attention_f16kv against f32", isa);
+    }
+  }
+}
+
+double relative_rms(const std::vector<float>& got, const std::vector<float>& want) {
+  double num = 0, den = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    num += (double(got[i]) - want[i]) * (double(got[i]) - want[i]);
+    den += double(want[i]) * want[i];
+  }
+  return std::sqrt(num / den);
+}
+
+// The ViT's int8 attention against the f32 reference: within the int8 rounding of q, k, the
+// probabilities and v (2% of the output's RMS; 0.6-0.7% measured), not exact (it does round),
+// and on every ISA within 0.1% of the generic path's (the products are exact integers; the
+// softmax's exp and the probabilities' rounding may differ in the last bits). Shapes: one query
+// and one key, head_dim and key counts off the 32-block, query counts across the 64-row passes.
+TEST_F(EveryIsa, Int8AttentionTracksTheF32One) {
+  struct Shape {
+    int64_t n_q, n_k, head_dim, stride;
+  };
+  for (const Shape sh : {Shape{1, 1, 64, 64}, Shape{5, 33, 72, 80}, Shape{70, 130, 64, 192}, Shape{129, 400, 64, 64}}) {
+    const std::vector<float> q = values(size_t(sh.n_q * sh.stride), 11, 0.5f),
+                             k = values(size_t(sh.n_k * sh.stride), 12, 0.5f), v = values(size_t(sh.n_k * sh.stride), 13);
+    const float scale = 1.0f / std::sqrt(float(sh.head_dim));
+    std::vector<float> reference(size_t(sh.n_q * sh.head_dim)), generic(reference.size());
+    attention_f32_generic(q.data(), sh.stride, k.data(), v.data(), sh.stride, reference.data(), sh.head_dim, sh.n_q,
+                          sh.n_k, sh.head_dim, scale, false, 0);
+    set_isa(Isa::Generic);
+    attention_q8(q.data(), sh.stride, k.data(), v.data(), sh.stride, generic.data(), sh.head_dim, sh.n_q, sh.n_k,
+                 sh.head_dim, scale);
+    const double error = relative_rms(generic, reference);
+    EXPECT_LT(error, 0.02) << sh.n_q << "x" << sh.n_k;
+    if (sh.n_k > 1) {
+      EXPECT_GT(error, 1e-4) << "nothing was rounded";
+    }
+    for (Isa isa : supported_isas()) {
+      set_isa(isa);
+      std::vector<float> got(reference.size());
+      attention_q8(q.data(), sh.stride, k.data(), v.data(), sh.stride, got.data(), sh.head_dim, sh.n_q, sh.n_k,
+                   sh.head_dim, scale);
+      EXPECT_LT(relative_rms(got, generic), 1e-3) << isa_name(isa) << " " << sh.n_q << "x" << sh.n_k;
     }
   }
 }

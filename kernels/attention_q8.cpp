@@ -1,0 +1,83 @@
+#include "kernels/attention_q8.h"
+
+#include <algorithm>
+#include <vector>
+
+#include "kernels/formats.h"
+#include "kernels/matmul.h"
+#include "kernels/ops.h"
+
+namespace taihri::kernels {
+namespace {
+
+// Queries per pass: their [rows, n_k] f32 scores (845 KB at 3,300 keys) stay in L2 between the
+// score product, the softmax, the quantization and the value product.
+constexpr int64_t kQueryRows = 64;
+
+// rows [n, cols] of f32 (row r at src + r * stride) -> a packed q8_0 weight in `packed`. The
+// activation quantizer (SIMD) rounds against its f32 scale, which the block then stores as f16:
+// 2^-11 of relative error on top of the int8 rounding, where quantize_row_q8_0 (the reference
+// weight quantizer, scalar) would round against the f16 scale itself.
+PackedWeight pack_q8(const float* src, int64_t stride, int64_t n, int64_t cols, std::vector<float>& plain,
+                     QuantizedActivations& quantized, std::vector<BlockQ8_0>& blocks,
+                     std::vector<uint8_t>& packed) {
+  const int64_t nb = q_blocks(cols);
+  plain.resize(size_t(n * cols));
+  for (int64_t r = 0; r < n; ++r) std::copy_n(src + r * stride, cols, plain.data() + r * cols);
+  quantized.quantize(plain.data(), n, cols);
+  blocks.resize(size_t(n * nb));
+  for (int64_t b = 0; b < n * nb; ++b) {
+    blocks[size_t(b)].d = f32_to_f16(quantized.scales()[b]);
+    std::copy_n(quantized.q() + b * kQBlock, kQBlock, blocks[size_t(b)].q);
+  }
+  const uint64_t bytes = packed_bytes(WeightFormat::Q8_0, kLayoutRows16, kGroupRows, n, cols);
+  packed.resize(bytes);
+  pack_rows16(WeightFormat::Q8_0, blocks.data(), n, cols, packed.data());
+  return PackedWeight::view(WeightFormat::Q8_0, n, cols, packed.data(), bytes);
+}
+
+struct Scratch {
+  std::vector<float> plain, vt, rows, scores, out;
+  std::vector<BlockQ8_0> blocks;
+  std::vector<uint8_t> k_packed, v_packed;
+  QuantizedActivations q_rows, probs, weight_rows;
+};
+
+}  // namespace
+
+void attention_q8(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
+                  float* out, int64_t out_stride, int64_t n_q, int64_t n_k, int64_t head_dim, float scale) {
+  if (n_q <= 0) return;
+  const int64_t hd = head_dim;
+  if (n_k <= 0) {
+    for (int64_t i = 0; i < n_q; ++i) std::fill(out + i * out_stride, out + i * out_stride + hd, 0.0f);
+    return;
+  }
+  thread_local Scratch s;
+  // Keys as the weight of the score product ([n_k, hd]), values transposed as the weight of the
+  // value product ([hd, n_k]: a scale per dimension and block of 32 keys).
+  const PackedWeight kw = pack_q8(k, kv_stride, n_k, hd, s.plain, s.weight_rows, s.blocks, s.k_packed);
+  s.vt.resize(size_t(hd * n_k));
+  for (int64_t j = 0; j < n_k; ++j) {
+    for (int64_t d = 0; d < hd; ++d) s.vt[size_t(d * n_k + j)] = v[j * kv_stride + d];
+  }
+  const PackedWeight vw = pack_q8(s.vt.data(), n_k, hd, n_k, s.plain, s.weight_rows, s.blocks, s.v_packed);
+  s.rows.resize(size_t(kQueryRows * hd));
+  s.scores.resize(size_t(kQueryRows * n_k));
+  s.out.resize(size_t(kQueryRows * hd));
+  for (int64_t i0 = 0; i0 < n_q; i0 += kQueryRows) {
+    const int64_t rows = std::min(kQueryRows, n_q - i0);
+    for (int64_t r = 0; r < rows; ++r) {
+      const float* qr = q + (i0 + r) * q_stride;
+      for (int64_t d = 0; d < hd; ++d) s.rows[size_t(r * hd + d)] = qr[d] * scale;
+    }
+    s.q_rows.quantize(s.rows.data(), rows, hd);
+    matmul(s.q_rows, kw, s.scores.data());  // [rows, n_k]
+    for (int64_t r = 0; r < rows; ++r) softmax(s.scores.data() + r * n_k, n_k);
+    s.probs.quantize(s.scores.data(), rows, n_k);
+    matmul(s.probs, vw, s.out.data());  // [rows, hd]
+    for (int64_t r = 0; r < rows; ++r) std::copy_n(s.out.data() + r * hd, hd, out + (i0 + r) * out_stride);
+  }
+}
+
+}  // namespace taihri::kernels
