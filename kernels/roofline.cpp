@@ -1,9 +1,14 @@
 #include "kernels/roofline.h"
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <memory>
+#include <new>
 #include <vector>
 
 #include "kernels/roofline_loops.h"
@@ -11,6 +16,34 @@
 
 namespace taihri::kernels {
 namespace {
+
+// A buffer of anonymous memory in 2 MiB huge pages where the kernel gives them (the way
+// ModelFile maps the weights, runtime/model_file.cpp), else in base pages.
+struct HugePageBuffer {
+  explicit HugePageBuffer(size_t bytes) : size(bytes) {
+#if defined(__linux__)
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
+#if defined(MADV_HUGEPAGE)
+    madvise(p, bytes, MADV_HUGEPAGE);
+#endif
+    data = static_cast<uint64_t*>(p);
+#else
+    data = new uint64_t[bytes / sizeof(uint64_t)];
+#endif
+  }
+  ~HugePageBuffer() {
+#if defined(__linux__)
+    munmap(data, size);
+#else
+    delete[] data;
+#endif
+  }
+  HugePageBuffer(const HugePageBuffer&) = delete;
+  HugePageBuffer& operator=(const HugePageBuffer&) = delete;
+  uint64_t* data = nullptr;
+  size_t size = 0;
+};
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -81,7 +114,8 @@ double time_read(const void* data, size_t bytes, ThreadPool* pool) {
 double measure_read_bandwidth(ThreadPool* pool, size_t bytes, int repeats) {
   const int threads = pool ? pool->size() : 1;
   const size_t words = bytes / sizeof(uint64_t);
-  std::unique_ptr<uint64_t[]> buf(new uint64_t[words]);
+  HugePageBuffer storage(words * sizeof(uint64_t));
+  uint64_t* buf = storage.data;
   // Touch every page first so the timing sees reads, not page faults.
   if (pool) {
     pool->parallel_for(threads, [&](int64_t t) {

@@ -11,7 +11,9 @@ namespace taihri::kernels {
 class ThreadPool;
 
 // Sequential read bandwidth in GB/s (1e9 bytes/s): one stream per thread over its share of a
-// `bytes` buffer far larger than the caches, best of `repeats`.
+// `bytes` buffer far larger than the caches, best of `repeats`. The buffer asks for 2 MiB huge
+// pages, as ModelFile's mapping of the weights does: with 4 KiB pages the same loop read 57 GB/s
+// where it reads 74 with huge pages (this project's VM, 2 threads).
 double measure_read_bandwidth(ThreadPool* pool, size_t bytes = size_t(512) << 20, int repeats = 4);
 
 // Seconds for all threads of `pool` to read `bytes` at `data` once, each thread one contiguous

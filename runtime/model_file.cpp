@@ -108,6 +108,38 @@ uint32_t crc32(std::span<const uint8_t> bytes, uint32_t seed) {
 
 ModelFile::~ModelFile() = default;
 
+namespace {
+
+// Maps the file read-only at a 2 MiB-aligned address and asks for huge pages: a huge-page
+// mapping makes the kernel read the file into 2 MiB page-cache folios where the filesystem
+// supports them (ext4, xfs) and map each with one TLB entry, and a 2 MiB-aligned mapping lets
+// it do so for folios already cached. The decoder streams every weight once per token, so 4 KiB
+// pages cost a TLB walk per 4 KiB (docs/performance.md, "Session 10"). Falls back to a plain
+// mapping.
+void* map_file(int fd, uint64_t size) {
+  constexpr uint64_t kHuge = uint64_t(2) << 20;
+  const uint64_t page = uint64_t(sysconf(_SC_PAGESIZE));
+  void* area = mmap(nullptr, size + kHuge, PROT_NONE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+  if (area != MAP_FAILED) {
+    const uintptr_t begin = uintptr_t(area), end = begin + size + kHuge;
+    const uintptr_t start = (begin + kHuge - 1) & ~uintptr_t(kHuge - 1);
+    void* map = mmap(reinterpret_cast<void*>(start), size, PROT_READ, MAP_PRIVATE | MAP_FIXED, fd, 0);
+    if (map != MAP_FAILED) {
+      const uintptr_t mapped_end = start + (size + page - 1) / page * page;
+      if (start > begin) munmap(area, start - begin);
+      if (end > mapped_end) munmap(reinterpret_cast<void*>(mapped_end), end - mapped_end);
+#if defined(MADV_HUGEPAGE)
+      madvise(map, size, MADV_HUGEPAGE);
+#endif
+      return map;
+    }
+    munmap(area, size + kHuge);
+  }
+  return mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+}
+
+}  // namespace
+
 ModelFile ModelFile::open(const std::string& path) {
   int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) throw Error("cannot open model file '" + path + "': " + std::strerror(errno));
@@ -127,7 +159,7 @@ ModelFile ModelFile::open(const std::string& path) {
     throw Error("model file '" + path + "' is too small (" + std::to_string(size) +
                 " bytes) to be a .taihri file");
   }
-  void* map = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  void* map = map_file(fd, size);
   int e = errno;
   ::close(fd);
   if (map == MAP_FAILED) throw Error("cannot map model file '" + path + "': " + std::strerror(e));
