@@ -309,13 +309,7 @@ struct SimdOps {
     }
     for (int64_t j = j0; j < n_k; ++j) {
       const T* kj = k + j * kv_stride;
-      for (int64_t r = 0; r < R; ++r) {
-        B acc(0.0f);
-        for (int64_t d = 0; d < hd_vec; d += W) acc = xsimd::fma(B::load_unaligned(q + r * q_stride + d), load(kj + d), acc);
-        float s = xsimd::reduce_add(acc);
-        for (int64_t d = hd_vec; d < hd; ++d) s += q[r * q_stride + d] * widen(kj[d]);
-        p[r * n_k + j] = s * scale;
-      }
+      for (int64_t r = 0; r < R; ++r) p[r * n_k + j] = dot(q + r * q_stride, kj, hd) * scale;
     }
     for (int64_t r = 0; r < R; ++r) softmax(p + r * n_k, n_k);
     constexpr int64_t C = R <= 2 ? 8 : 4;
