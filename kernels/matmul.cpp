@@ -155,59 +155,66 @@ void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, 
   const PackedWeight& up = p.up ? *p.up : w;
   const Epilogue& ep = p.ep;
   const bool fused_gate = plan.fused_gate;
-  const int64_t M = a.rows, out_cols = plan.out_cols, out_groups = plan.out_groups;
+  const int64_t M = a.rows, out_cols = plan.out_cols;
   const float* up_bias = p.up ? p.up_bias : (ep.bias ? ep.bias + out_cols : nullptr);
   const int64_t m_begin = (task_id / plan.n_tasks_n) * plan.m_chunk;
   const int64_t m_end = std::min(M, m_begin + plan.m_chunk);
-  const int64_t g_begin = (task_id % plan.n_tasks_n) * plan.groups_per_task;
-  const int64_t g_end = std::min(out_groups, g_begin + plan.groups_per_task);
+  // Units: output groups of 16 columns, each one weight group, or a [gate, up] group pair.
+  const int64_t u_begin = (task_id % plan.n_tasks_n) * plan.groups_per_task;
+  const int64_t units = std::min(plan.out_groups, u_begin + plan.groups_per_task) - u_begin;
+  const int per_unit = fused_gate ? 2 : 1;
   static_assert(kGemvGroups >= kTileGroups);
   alignas(64) float buf[kTileRows * kTileGroups * kGroupRows + kGemvGroups * kGroupRows];
   for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
     const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
-    const int max_groups = mr == 1 ? kGemvGroups : kTileGroups;
-    const int64_t ld = max_groups * kGroupRows;
-    for (int64_t g = g_begin; g < g_end;) {
-      const uint8_t* groups[kGemvGroups];
-      int ng;
-      if (fused_gate) {
-        // [gate g, up g] pairs; one activation row takes two pairs per tile.
-        const int pairs = int(std::min<int64_t>(max_groups / 2, g_end - g));
-        for (int i = 0; i < pairs; ++i) {
-          groups[2 * i] = w.group(g + i);
-          groups[2 * i + 1] = up.group(g + i + plan.up_offset);
-        }
-        ng = 2 * pairs;
-      } else {
-        ng = int(std::min<int64_t>(max_groups, g_end - g));
-        for (int i = 0; i < ng; ++i) groups[i] = w.group(g + i);
+    const int slots = (mr == 1 ? kGemvGroups : kTileGroups) / per_unit;
+    const int64_t ld = slots * per_unit * kGroupRows;
+    // A GEMV tile gives each slot its own contiguous run of units, so each of its weight streams
+    // runs on through consecutive groups for the whole task, prefetched across their seams; with
+    // neighbouring groups per tile, every stream restarted cold after one group (18 KB at K =
+    // 2048). GEMM tiles take neighbouring units: their weights come from cache.
+    const int64_t lanes = mr == 1 ? std::min<int64_t>(slots, units) : 1;
+    const int64_t lane_len = (units + lanes - 1) / lanes;
+    const int64_t steps = mr == 1 ? lane_len : (units + slots - 1) / slots;
+    for (int64_t step = 0; step < steps; ++step) {
+      int64_t unit[kGemvGroups];
+      int n = 0;
+      for (int i = 0; i < slots; ++i) {
+        const int64_t u = mr == 1 ? (i < lanes ? i * lane_len + step : units) : step * slots + i;
+        if (u < units) unit[n++] = u_begin + u;
       }
-      tile(a, m0, mr, groups, ng, buf, ld);
-      // Output pieces of this tile: one of ng groups, or one per [gate, up] pair.
-      const int pieces = fused_gate ? ng / 2 : 1;
+      const uint8_t* groups[kGemvGroups];
+      for (int i = 0; i < n; ++i) {
+        if (fused_gate) {
+          groups[2 * i] = w.group(unit[i]);
+          groups[2 * i + 1] = up.group(unit[i] + plan.up_offset);
+        } else {
+          groups[i] = w.group(unit[i]);
+        }
+      }
+      tile(a, m0, mr, groups, n * per_unit, buf, ld);
       for (int m = 0; m < mr; ++m) {
-        for (int pc = 0; pc < pieces; ++pc) {
-          float* v = buf + m * ld + (fused_gate ? 2 * pc * kGroupRows : 0);
-          const int64_t c0 = (g + pc) * kGroupRows;
-          const int64_t cols = std::min<int64_t>((fused_gate ? 1 : ng) * kGroupRows, out_cols - c0);
+        for (int i = 0; i < n; ++i) {
+          float* v = buf + m * ld + i * per_unit * kGroupRows;
+          const int64_t c0 = unit[i] * kGroupRows;
+          const int64_t cols = std::min<int64_t>(kGroupRows, out_cols - c0);
           if (ep.bias) {
-            for (int64_t i = 0; i < cols; ++i) v[i] += ep.bias[c0 + i];
+            for (int64_t c = 0; c < cols; ++c) v[c] += ep.bias[c0 + c];
           }
           if (fused_gate && up_bias) {
-            for (int64_t i = 0; i < cols; ++i) v[kGroupRows + i] += up_bias[c0 + i];
+            for (int64_t c = 0; c < cols; ++c) v[kGroupRows + c] += up_bias[c0 + c];
           }
           if (fused_gate) silu_mul(v, v + kGroupRows, v, cols);
           else apply_activation(ep.act, v, cols);
           float* yr = p.y + (m0 + m) * out_cols + c0;
           if (ep.residual) {
             const float* rr = ep.residual + (m0 + m) * out_cols + c0;
-            for (int64_t i = 0; i < cols; ++i) yr[i] = v[i] + rr[i];
+            for (int64_t c = 0; c < cols; ++c) yr[c] = v[c] + rr[c];
           } else {
             std::copy(v, v + cols, yr);
           }
         }
       }
-      g += fused_gate ? pieces : ng;
     }
   }
 }

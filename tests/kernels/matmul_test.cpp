@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <random>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -108,6 +109,71 @@ TEST(Matmul, EveryIsaMatchesGeneric) {
   }
 }
 
+// The weights of w as f32, unpacked through the plain format.
+std::vector<float> dequantized(const PackedWeight& w) {
+  const int64_t N = w.rows(), K = w.cols(), blocks = q_blocks(K);
+  std::vector<float> out(size_t(N * K));
+  switch (w.format()) {
+    case WeightFormat::Q8_0: {
+      std::vector<BlockQ8_0> plain(size_t(N * blocks));
+      unpack_rows16(w.format(), w.data(), N, K, plain.data());
+      for (int64_t n = 0; n < N; ++n) dequantize_row_q8_0(&plain[size_t(n * blocks)], K, &out[size_t(n * K)]);
+      break;
+    }
+    case WeightFormat::Q4_0: {
+      std::vector<BlockQ4_0> plain(size_t(N * blocks));
+      unpack_rows16(w.format(), w.data(), N, K, plain.data());
+      for (int64_t n = 0; n < N; ++n) dequantize_row_q4_0(&plain[size_t(n * blocks)], K, &out[size_t(n * K)]);
+      break;
+    }
+    case WeightFormat::BF16: {
+      std::vector<uint16_t> plain(out.size());
+      unpack_rows16(w.format(), w.data(), N, K, plain.data());
+      for (size_t i = 0; i < plain.size(); ++i) out[i] = bf16_to_f32(plain[i]);
+      break;
+    }
+    case WeightFormat::F32: unpack_rows16(w.format(), w.data(), N, K, out.data()); break;
+  }
+  return out;
+}
+
+// x [M, K] as the kernels of format f see it: through the activation quantizer for q8_0/q4_0,
+// rounded to bf16 for a bf16 weight on avx512bf16 (vdpbf16ps).
+std::vector<float> seen_activations(const std::vector<float>& x, int64_t M, int64_t K, WeightFormat f) {
+  if (f == WeightFormat::BF16 && active_isa() == Isa::Avx512Bf16) {
+    std::vector<float> out(x.size());
+    for (size_t i = 0; i < x.size(); ++i) out[i] = bf16_to_f32(f32_to_bf16(x[i]));
+    return out;
+  }
+  if (!is_integer(f)) return x;
+  std::vector<float> out(x.size());
+  QuantizedActivations qa;
+  qa.quantize(x.data(), M, K);
+  const int64_t blocks = q_blocks(K);
+  for (int64_t m = 0; m < M; ++m) {
+    for (int64_t k = 0; k < K; ++k) {
+      out[size_t(m * K + k)] = float(qa.q()[m * blocks * kQBlock + k]) * qa.scales()[m * blocks + k / kQBlock];
+    }
+  }
+  return out;
+}
+
+// Checks y [M, N] against x · wᵀ in double precision on the operands the kernels see.
+void expect_double_reference(const std::vector<float>& y, const std::vector<float>& x, int64_t M,
+                             const PackedWeight& w, const std::string& what) {
+  const int64_t N = w.rows(), K = w.cols();
+  const std::vector<float> wdq = dequantized(w), xdq = seen_activations(x, M, K, w.format());
+  const std::vector<double> mag = magnitudes(xdq, wdq, M, N, K);
+  for (int64_t m = 0; m < M; ++m) {
+    for (int64_t n = 0; n < N; ++n) {
+      double ref = 0;
+      for (int64_t k = 0; k < K; ++k) ref += double(xdq[size_t(m * K + k)]) * wdq[size_t(n * K + k)];
+      ASSERT_NEAR(y[size_t(m * N + n)], ref, 2e-6 * double(K + 8) * mag[size_t(m * N + n)] + 1e-30)
+          << what << " " << format_name(w.format()) << " M=" << M << " N=" << N << " K=" << K << " n=" << n;
+    }
+  }
+}
+
 // The generic q8_0/q4_0 path against double precision on the dequantized operands: checks the
 // packing, the unsigned-weight offsets and the activation quantization, independently.
 TEST(Matmul, GenericMatchesDoubleReference) {
@@ -115,48 +181,48 @@ TEST(Matmul, GenericMatchesDoubleReference) {
   set_isa(Isa::Generic);
   for (WeightFormat f : {WeightFormat::Q8_0, WeightFormat::Q4_0, WeightFormat::F32, WeightFormat::BF16}) {
     for (const Shape& s : kShapes) {
-      const int64_t M = 3;
       const std::vector<float> wf = random_values(size_t(s.N * s.K), 3);
-      const std::vector<float> x = random_values(size_t(M * s.K), 5);
       const PackedWeight w = PackedWeight::quantize(f, wf.data(), s.N, s.K);
-      // Dequantized weights, through the plain format.
-      std::vector<float> wdq(wf.size());
-      const int64_t blocks = q_blocks(s.K);
-      if (f == WeightFormat::Q8_0) {
-        std::vector<BlockQ8_0> plain(size_t(s.N * blocks));
-        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
-        for (int64_t n = 0; n < s.N; ++n) dequantize_row_q8_0(&plain[size_t(n * blocks)], s.K, &wdq[size_t(n * s.K)]);
-      } else if (f == WeightFormat::Q4_0) {
-        std::vector<BlockQ4_0> plain(size_t(s.N * blocks));
-        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
-        for (int64_t n = 0; n < s.N; ++n) dequantize_row_q4_0(&plain[size_t(n * blocks)], s.K, &wdq[size_t(n * s.K)]);
-      } else if (f == WeightFormat::BF16) {
-        std::vector<uint16_t> plain(wf.size());
-        unpack_rows16(f, w.data(), s.N, s.K, plain.data());
-        for (size_t i = 0; i < plain.size(); ++i) wdq[i] = bf16_to_f32(plain[i]);
-      } else {
-        unpack_rows16(f, w.data(), s.N, s.K, wdq.data());
+      for (int64_t M : {int64_t(1), int64_t(3)}) {
+        const std::vector<float> x = random_values(size_t(M * s.K), 5);
+        expect_double_reference(run_matmul(x, M, w), x, M, w, "generic");
       }
-      // Activations as the kernels see them.
-      std::vector<float> xdq = x;
-      if (is_integer(f)) {
-        QuantizedActivations qa;
-        qa.quantize(x.data(), M, s.K);
-        for (int64_t m = 0; m < M; ++m) {
-          for (int64_t k = 0; k < s.K; ++k) {
-            xdq[size_t(m * s.K + k)] = float(qa.q()[m * blocks * kQBlock + k]) * qa.scales()[m * blocks + k / kQBlock];
-          }
-        }
-      }
-      const std::vector<float> y = run_matmul(x, M, w);
-      const std::vector<double> mag = magnitudes(xdq, wdq, M, s.N, s.K);
-      for (int64_t m = 0; m < M; ++m) {
-        for (int64_t n = 0; n < s.N; ++n) {
-          double ref = 0;
-          for (int64_t k = 0; k < s.K; ++k) ref += double(xdq[size_t(m * s.K + k)]) * wdq[size_t(n * s.K + k)];
-          ASSERT_NEAR(y[size_t(m * s.N + n)], ref, 2e-6 * double(s.K + 8) * mag[size_t(m * s.N + n)] + 1e-30)
-              << format_name(f) << " N=" << s.N << " K=" << s.K;
-        }
+    }
+  }
+}
+
+// A one-row product over many tasks, as decode runs it: each task hands its tile slots separate
+// runs of groups (151 groups, the last ragged, in tasks of 8 and a last of 7), so a column put in
+// the wrong place, or a group computed twice or never, shows against the reference.
+TEST(Matmul, OneRowOverManyTasksMatchesDoubleReference) {
+  IsaGuard guard;
+  ThreadPool pool(2);
+  const int64_t N = 16 * 150 + 7, K = 96, H = 16 * 75 + 3;
+  for (Isa isa : supported_isas()) {
+    set_isa(isa);
+    for (WeightFormat f : kFormats) {
+      const std::vector<float> wf = random_values(size_t(N * K), 51);
+      const std::vector<float> x = random_values(size_t(K), 52);
+      const PackedWeight w = PackedWeight::quantize(f, wf.data(), N, K);
+      const std::vector<float> y = run_matmul(x, 1, w, {}, &pool);
+      expect_double_reference(y, x, 1, w, isa_name(isa));
+
+      // SiLU(gate) * up from two weights in pairs of groups, against the plain products.
+      if (!is_integer(f)) continue;
+      const PackedWeight gate = PackedWeight::quantize(f, wf.data(), H, K);
+      const PackedWeight up = PackedWeight::quantize(f, wf.data() + H * K, H, K);
+      QuantizedActivations xq;
+      xq.quantize(x.data(), 1, K);
+      const size_t h = static_cast<size_t>(H);
+      std::vector<float> fused(h), g(h), u(h), want(h);
+      matmul_silu_mul(xq, gate, up, nullptr, nullptr, fused.data(), &pool);
+      matmul(xq, gate, g.data());
+      matmul(xq, up, u.data());
+      expect_double_reference(g, x, 1, gate, "gate");
+      silu_mul(g.data(), u.data(), want.data(), H);
+      for (int64_t i = 0; i < H; ++i) {
+        ASSERT_NEAR(fused[size_t(i)], want[size_t(i)], 1e-6f * (1 + std::fabs(want[size_t(i)])))
+            << isa_name(isa) << " " << format_name(f) << " column " << i;
       }
     }
   }
