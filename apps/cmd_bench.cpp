@@ -224,19 +224,36 @@ int run_bench(const std::vector<std::string>& args) {
 
   // And for decode: the first run writes cache rows no pass has touched (page faults, 8-15 us
   // each on this project's VM); the second, over the same tokens, is a later request's.
-  auto decode = [&] {
-    const Clock::time_point start = Clock::now();
+  auto decode = [&](const taihri::kernels::ReadProbe* probe, double* read_s) {
+    text.truncate(int64_t(ids.size()));
+    double ms = 0;
     std::span<const float> last = logits;
-    for (long long i = 0; i < gen_tokens; ++i) last = text.decode_step(taihri::argmax(last));
-    return ms_since(start);
+    for (long long i = 0; i < gen_tokens; ++i) {
+      const Clock::time_point start = Clock::now();
+      last = text.decode_step(taihri::argmax(last));
+      ms += ms_since(start);
+      if (probe) *read_s += probe->read();
+    }
+    return ms;
   };
-  const double decode_first_ms = decode();
-  text.truncate(int64_t(ids.size()));
-  const double decode_ms = decode();
+  const double decode_first_ms = decode(nullptr, nullptr);
+  const double decode_ms = decode(nullptr, nullptr);
   const double rss_mb = peak_rss_mb();
 
-  const double read_bw_gbs = taihri::kernels::measure_read_bandwidth(&pool);
+  // The roofline: this host's bandwidth drifts by tens of percent within seconds, so a third
+  // decode reads a 256 MiB huge-page buffer after every step, and the decode share divides that
+  // run's steps by the same seconds' reads. The best of four reads of 512 MiB is kept beside it.
+  double probe_s = 0, probe_bytes = 0, decode_alternated_ms = 0;
+  {
+    const taihri::kernels::ReadProbe probe(size_t(256) << 20, &pool);
+    decode_alternated_ms = decode(&probe, &probe_s);
+    probe_bytes = double(probe.bytes());
+  }
+  const double read_bw_gbs = probe_bytes * double(gen_tokens) / probe_s * 1e-9;
+  const double read_bw_best_gbs = taihri::kernels::measure_read_bandwidth(&pool);
   const uint64_t decode_bytes = text.decode_weight_bytes();
+  const double roofline_tok_s = read_bw_gbs * 1e9 / double(decode_bytes);
+  const double decode_alternated_tok_s = double(gen_tokens) / (decode_alternated_ms / 1e3);
 
   nlohmann::ordered_json report;
   report["model"] = file.path();
@@ -259,8 +276,11 @@ int run_bench(const std::vector<std::string>& args) {
   report["total_ms"] = vision_ms + prefill_ms + decode_ms;
   report["peak_rss_mb"] = rss_mb;
   report["read_bw_gbs"] = read_bw_gbs;
+  report["read_bw_best_gbs"] = read_bw_best_gbs;
   report["decode_weight_mb"] = double(decode_bytes) / 1e6;
-  report["decode_roofline_tok_s"] = read_bw_gbs * 1e9 / double(decode_bytes);
+  report["decode_roofline_tok_s"] = roofline_tok_s;
+  report["decode_alternated_tok_s"] = decode_alternated_tok_s;
+  report["decode_roofline_share"] = decode_alternated_tok_s / roofline_tok_s;
   report["file_mb"] = double(file.file_size()) / 1e6;
   if (flags.has("answers")) {
     report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),

@@ -17,33 +17,29 @@
 namespace taihri::kernels {
 namespace {
 
-// A buffer of anonymous memory in 2 MiB huge pages where the kernel gives them (the way
-// ModelFile maps the weights, runtime/model_file.cpp), else in base pages.
-struct HugePageBuffer {
-  explicit HugePageBuffer(size_t bytes) : size(bytes) {
+// Anonymous memory in 2 MiB huge pages where the kernel gives them (the way ModelFile maps the
+// weights, runtime/model_file.cpp), else in base pages.
+void* map_huge(size_t bytes) {
 #if defined(__linux__)
-    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
+  void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) throw std::bad_alloc();
 #if defined(MADV_HUGEPAGE)
-    madvise(p, bytes, MADV_HUGEPAGE);
+  madvise(p, bytes, MADV_HUGEPAGE);
 #endif
-    data = static_cast<uint64_t*>(p);
+  return p;
 #else
-    data = new uint64_t[bytes / sizeof(uint64_t)];
+  return new uint64_t[bytes / sizeof(uint64_t)];
 #endif
-  }
-  ~HugePageBuffer() {
+}
+
+void unmap_huge(void* p, size_t bytes) {
 #if defined(__linux__)
-    munmap(data, size);
+  munmap(p, bytes);
 #else
-    delete[] data;
+  (void)bytes;
+  delete[] static_cast<uint64_t*>(p);
 #endif
-  }
-  HugePageBuffer(const HugePageBuffer&) = delete;
-  HugePageBuffer& operator=(const HugePageBuffer&) = delete;
-  uint64_t* data = nullptr;
-  size_t size = 0;
-};
+}
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -111,40 +107,30 @@ double time_read(const void* data, size_t bytes, ThreadPool* pool) {
   return s;
 }
 
-double measure_read_bandwidth(ThreadPool* pool, size_t bytes, int repeats) {
+ReadProbe::ReadProbe(size_t bytes, ThreadPool* pool)
+    : bytes_(bytes / sizeof(uint64_t) * sizeof(uint64_t)), pool_(pool) {
+  if (bytes_ == 0) throw std::bad_alloc();
+  data_ = map_huge(bytes_);
+  // Every page touched first, so the timed reads see reads, not page faults.
+  auto* words = static_cast<uint64_t*>(data_);
+  const size_t n = bytes_ / sizeof(uint64_t);
   const int threads = pool ? pool->size() : 1;
-  const size_t words = bytes / sizeof(uint64_t);
-  HugePageBuffer storage(words * sizeof(uint64_t));
-  uint64_t* buf = storage.data;
-  // Touch every page first so the timing sees reads, not page faults.
-  if (pool) {
-    pool->parallel_for(threads, [&](int64_t t) {
-      const size_t w0 = words * size_t(t) / size_t(threads), w1 = words * size_t(t + 1) / size_t(threads);
-      for (size_t i = w0; i < w1; ++i) buf[i] = i;
-    });
-  } else {
-    for (size_t i = 0; i < words; ++i) buf[i] = i;
-  }
-  std::vector<uint64_t> sinks(static_cast<size_t>(threads));
-  auto read_share = [&](int64_t t) {
-    const size_t w0 = words * size_t(t) / size_t(threads), w1 = words * size_t(t + 1) / size_t(threads);
-    uint64_t acc[8] = {};
-    for (size_t i = w0; i + 8 <= w1; i += 8) {
-      for (int j = 0; j < 8; ++j) acc[j] += buf[i + size_t(j)];
-    }
-    uint64_t s = 0;
-    for (uint64_t a : acc) s += a;
-    sinks[size_t(t)] = s;
+  auto fill = [&](int64_t t) {
+    const size_t w0 = n * size_t(t) / size_t(threads), w1 = n * size_t(t + 1) / size_t(threads);
+    for (size_t i = w0; i < w1; ++i) words[i] = i;
   };
+  if (pool) pool->parallel_for(threads, fill);
+  else fill(0);
+}
+
+ReadProbe::~ReadProbe() { unmap_huge(data_, bytes_); }
+
+double ReadProbe::read() const { return time_read(data_, bytes_, pool_); }
+
+double measure_read_bandwidth(ThreadPool* pool, size_t bytes, int repeats) {
+  const ReadProbe probe(bytes, pool);
   double best = 0;
-  for (int rep = 0; rep < repeats; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    if (pool) pool->parallel_for(threads, read_share);
-    else read_share(0);
-    best = std::max(best, double(words * sizeof(uint64_t)) / seconds_since(t0) * 1e-9);
-  }
-  volatile uint64_t sink = sinks[0];
-  (void)sink;
+  for (int rep = 0; rep < repeats; ++rep) best = std::max(best, double(probe.bytes()) / probe.read() * 1e-9);
   return best;
 }
 

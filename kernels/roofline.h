@@ -6,6 +6,8 @@
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
 
+#include <cstddef>
+
 namespace taihri::kernels {
 
 class ThreadPool;
@@ -20,6 +22,26 @@ double measure_read_bandwidth(ThreadPool* pool, size_t bytes = size_t(512) << 20
 // share: the bandwidth a streaming kernel over the same bytes could reach at that moment, so
 // benchmarks can alternate it with the kernel and cancel the drift of a shared machine.
 double time_read(const void* data, size_t bytes, ThreadPool* pool);
+
+// A buffer of `bytes` in huge pages (as measure_read_bandwidth reads), touched once, for a
+// benchmark to alternate timed reads of it with its own work: `taihri bench` reads it between
+// decode steps, so the decode and the read it is divided by share the same seconds of a host
+// whose bandwidth drifts.
+class ReadProbe {
+ public:
+  ReadProbe(size_t bytes, ThreadPool* pool);
+  ~ReadProbe();
+  ReadProbe(const ReadProbe&) = delete;
+  ReadProbe& operator=(const ReadProbe&) = delete;
+  // Seconds for the pool's threads to read the whole buffer once (time_read).
+  double read() const;
+  size_t bytes() const { return bytes_; }
+
+ private:
+  void* data_ = nullptr;
+  size_t bytes_ = 0;
+  ThreadPool* pool_ = nullptr;
+};
 
 // Peak throughput in GOP/s (a multiply-add counts as 2 ops) of the instruction the matmul of
 // `format` uses on `isa`: vpdpbusd (avx512vnni), vpmaddubsw+vpmaddwd+vpaddd (avx512, avx2) for

@@ -411,5 +411,45 @@ TEST(TaihriRun, BadInputsExitNonZeroWithOneLine) {
   std::filesystem::remove_all(dir);
 }
 
+int bench(const std::string& args, const std::filesystem::path& out) {
+  const std::string cmd = std::string(TAIHRI_CLI) + " bench " + args + " > " + out.string() + " 2>&1";
+  return std::system(cmd.c_str());
+}
+
+// `taihri bench` on the tiny model: every figure the issue asks for, and the decode share from
+// the run that alternates decode steps with reads.
+TEST(TaihriBench, ReportsEveryFigureAndRefusesBadFlags) {
+  auto dir = std::filesystem::temp_directory_path() / "taihri_bench_test";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string model = std::string("--model ") + TAIHRI_TINY_MODEL + " ";
+  const std::string json = (dir / "b.json").string();
+  ASSERT_EQ(bench(model + "--image-size 64x64 --prompt-tokens 8 --gen-tokens 3 --threads 2 --json " + json,
+                  dir / "log.txt"),
+            0)
+      << slurp(dir / "log.txt");
+  const nlohmann::json j = nlohmann::json::parse(slurp(json));
+  for (const char* key : {"load_ms", "vision_ms", "prefill_tok_s", "decode_tok_s", "ttft_ms", "total_ms",
+                          "peak_rss_mb", "read_bw_gbs", "read_bw_best_gbs", "decode_roofline_tok_s",
+                          "decode_alternated_tok_s", "decode_roofline_share"}) {
+    ASSERT_TRUE(j.contains(key)) << key;
+    EXPECT_GT(j[key].get<double>(), 0) << key;
+  }
+  EXPECT_EQ(j["gen_tokens"], 3);
+  EXPECT_NEAR(j["decode_roofline_tok_s"].get<double>(),
+              j["read_bw_gbs"].get<double>() * 1e3 / j["decode_weight_mb"].get<double>(), 1e-6 * j["decode_roofline_tok_s"].get<double>());
+  EXPECT_NEAR(j["decode_roofline_share"].get<double>(),
+              j["decode_alternated_tok_s"].get<double>() / j["decode_roofline_tok_s"].get<double>(), 1e-9);
+
+  for (const std::string& args : {model + "--gen-tokens 0", model + "--prompt-tokens -1", model + "--threads 999",
+                                  model + "--image-size 64x", model + "--camera 640x480",
+                                  std::string("--model /nonexistent.taihri"), model + "--kv-cache int4"}) {
+    EXPECT_NE(bench(args, dir / "err.txt"), 0) << args;
+    const std::string err = slurp(dir / "err.txt");
+    EXPECT_NE(err.find("error"), std::string::npos) << args << ": " << err;
+  }
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace taihri
