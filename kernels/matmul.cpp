@@ -193,11 +193,15 @@ void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, 
         }
       }
       tile(a, m0, mr, groups, n * per_unit, buf, ld);
-      for (int m = 0; m < mr; ++m) {
-        for (int i = 0; i < n; ++i) {
+      // Output pieces: runs of neighbouring units of a plain product, each through the epilogue
+      // at once (a GEMM tile is one run, as before GEMV lanes), or single [gate, up] pairs.
+      for (int i = 0; i < n;) {
+        int run = 1;
+        while (!fused_gate && i + run < n && unit[i + run] == unit[i] + run) ++run;
+        const int64_t c0 = unit[i] * kGroupRows;
+        const int64_t cols = std::min<int64_t>(run * kGroupRows, out_cols - c0);
+        for (int m = 0; m < mr; ++m) {
           float* v = buf + m * ld + i * per_unit * kGroupRows;
-          const int64_t c0 = unit[i] * kGroupRows;
-          const int64_t cols = std::min<int64_t>(kGroupRows, out_cols - c0);
           if (ep.bias) {
             for (int64_t c = 0; c < cols; ++c) v[c] += ep.bias[c0 + c];
           }
@@ -214,6 +218,7 @@ void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, 
             std::copy(v, v + cols, yr);
           }
         }
+        i += run;
       }
     }
   }
