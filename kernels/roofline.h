@@ -3,10 +3,10 @@
 // against a roofline measured in the same run).
 #pragma once
 
+#include <cstddef>
+
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
-
-#include <cstddef>
 
 namespace taihri::kernels {
 
