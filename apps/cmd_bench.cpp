@@ -223,8 +223,10 @@ int run_bench(const std::vector<std::string>& args) {
   const double prefill_ms = ms_since(prefill_start);
 
   // And for decode: the first run writes cache rows no pass has touched (page faults, 8-15 us
-  // each on this project's VM); the second, over the same tokens, is a later request's.
-  auto decode = [&](const taihri::kernels::ReadProbe* probe, double* read_s) {
+  // each on this project's VM); the second, over the same tokens, is a later request's. A run
+  // given a probe reads it after every step, into probe_s.
+  double probe_s = 0;
+  auto decode = [&](const taihri::kernels::ReadProbe* probe) {
     text.truncate(int64_t(ids.size()));
     double ms = 0;
     std::span<const float> last = logits;
@@ -232,21 +234,21 @@ int run_bench(const std::vector<std::string>& args) {
       const Clock::time_point start = Clock::now();
       last = text.decode_step(taihri::argmax(last));
       ms += ms_since(start);
-      if (probe) *read_s += probe->read();
+      if (probe) probe_s += probe->read();
     }
     return ms;
   };
-  const double decode_first_ms = decode(nullptr, nullptr);
-  const double decode_ms = decode(nullptr, nullptr);
+  const double decode_first_ms = decode(nullptr);
+  const double decode_ms = decode(nullptr);
   const double rss_mb = peak_rss_mb();
 
   // The roofline: this host's bandwidth drifts by tens of percent within seconds, so a third
   // decode reads a 256 MiB huge-page buffer after every step, and the decode share divides that
   // run's steps by the same seconds' reads. The best of four reads of 512 MiB is kept beside it.
-  double probe_s = 0, probe_bytes = 0, decode_alternated_ms = 0;
+  double probe_bytes = 0, decode_alternated_ms = 0;
   {
     const taihri::kernels::ReadProbe probe(size_t(256) << 20, &pool);
-    decode_alternated_ms = decode(&probe, &probe_s);
+    decode_alternated_ms = decode(&probe);
     probe_bytes = double(probe.bytes());
   }
   const double read_bw_gbs = probe_bytes * double(gen_tokens) / probe_s * 1e-9;
