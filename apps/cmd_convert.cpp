@@ -8,25 +8,18 @@
 #include "weights_tools/convert.h"
 #include "weights_tools/storage_policy.h"
 
-#ifndef TAIHRI_DEFAULT_TOKENIZER
-#define TAIHRI_DEFAULT_TOKENIZER ""
-#endif
-
 TAIHRI_COMMAND(convert, "convert a Hugging Face Qwen3-VL folder into a .taihri model file") {
   taihri::app::Flags flags(args, {"weights", "tokenizer"}, {"help"});
   if (flags.has("help") || flags.positionals().size() != 2) {
     std::fprintf(stderr,
                  "usage: taihri convert <hf_dir> <out.taihri> [--weights f32|bf16|q8|q4] [--tokenizer tokenizer.json]\n"
-                 "  Without --tokenizer the folder's tokenizer.json is embedded, else the stock Qwen3 one\n"
-                 "  (%s).\n",
-                 TAIHRI_DEFAULT_TOKENIZER);
+                 "  Without --tokenizer the folder's own tokenizer.json is embedded.\n");
     return flags.has("help") ? 0 : 2;
   }
   taihri::ConvertOptions options;
   std::string weights = flags.get_or("weights", "f32");
   options.weights = taihri::parse_weight_scheme(weights);
   options.tokenizer = flags.get_or("tokenizer", "");
-  options.fallback_tokenizer = TAIHRI_DEFAULT_TOKENIZER;
   taihri::app::ProgressBar bar("converting");
   options.progress = [&](size_t done, size_t total) { bar.update(done, total); };
   const std::string& out = flags.positionals()[1];

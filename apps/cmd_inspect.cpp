@@ -3,7 +3,7 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
-#include "runtime/model_file.h"
+#include "runtime/model/model_file.h"
 
 TAIHRI_COMMAND(inspect, "print a .taihri file's configuration and tensor table") {
   taihri::app::Flags flags(args, {}, {"config-only", "help"});

@@ -1,5 +1,5 @@
 // taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --weights f32|bf16|q8|q4 --out FILE
-//                    [--tokenizer tokenizer.json] [--seed N]
+//                    --tokenizer tokenizer.json [--seed N]
 #include <cstdio>
 
 #include "apps/command.h"
@@ -9,23 +9,20 @@
 #include "weights_tools/make_random.h"
 #include "weights_tools/storage_policy.h"
 
-#ifndef TAIHRI_DEFAULT_TOKENIZER
-#define TAIHRI_DEFAULT_TOKENIZER ""
-#endif
-
 TAIHRI_COMMAND(make_random, "write a full-size model file with random weights (for benchmarks)") {
   taihri::app::Flags flags(args, {"preset", "weights", "out", "tokenizer", "seed"}, {"help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
                  "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16|q8|q4|q4_0]\n"
-                 "                          [--tokenizer tokenizer.json] [--seed N]\n");
+                 "                          --tokenizer tokenizer.json [--seed N]\n"
+                 "  The tokenizer.json (e.g. the one of a Qwen3-VL checkpoint) is embedded in the file.\n");
     return flags.has("help") ? 0 : 2;
   }
   taihri::RandomModelOptions o;
   o.preset = flags.require("preset");
   std::string weights = flags.get_or("weights", "bf16");
   o.weights = taihri::parse_weight_scheme(weights);
-  o.tokenizer = flags.get_or("tokenizer", TAIHRI_DEFAULT_TOKENIZER);
+  o.tokenizer = flags.require("tokenizer");
   long long seed = flags.get_int("seed", 1);
   if (seed < 0) throw taihri::Error("--seed must not be negative");
   o.seed = uint64_t(seed);

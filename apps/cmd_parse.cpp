@@ -8,7 +8,7 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
-#include "runtime/model_config.h"
+#include "runtime/model/model_config.h"
 #include "runtime/taihri/input.h"
 #include "taihri/error.h"
 #include "taihri/geometry.h"

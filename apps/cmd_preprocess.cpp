@@ -10,9 +10,9 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
-#include "runtime/image.h"
-#include "runtime/preprocess.h"
-#include "runtime/resample.h"
+#include "runtime/image/image.h"
+#include "runtime/image/preprocess.h"
+#include "runtime/image/resample.h"
 #include "taihri/error.h"
 
 namespace {

@@ -12,7 +12,7 @@
 #include "apps/flags.h"
 #include "apps/overlay.h"
 #include "apps/progress.h"
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 #include "taihri/error.h"
 #include "taihri/result_json.h"
 #include "taihri/robot_frame.h"

@@ -12,7 +12,7 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
-#include "runtime/model_file.h"
+#include "runtime/model/model_file.h"
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
 

@@ -10,8 +10,8 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
-#include "runtime/image.h"
-#include "runtime/verify_fixture.h"
+#include "runtime/image/image.h"
+#include "runtime/fixture/verify_fixture.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
 #include "weights_tools/storage_policy.h"

@@ -10,7 +10,7 @@
 #include <map>
 #include <random>
 
-#include "runtime/grammar/taihri_grammar.h"
+#include "runtime/decode/grammar.h"
 #include "tokenizer/tokenizer.h"
 
 namespace {

@@ -4,8 +4,8 @@
 
 #include <filesystem>
 
-#include "runtime/model_file.h"
-#include "runtime/model_layout.h"
+#include "runtime/model/model_file.h"
+#include "runtime/model/tensor_table.h"
 #include "tokenizer/tokenizer.h"
 #include "weights_tools/model_writer.h"
 #include "weights_tools/presets.h"

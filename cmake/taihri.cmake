@@ -45,11 +45,11 @@ function(taihri_find_opencv)
   set_property(TARGET taihri_opencv_imgcodecs PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_imgproc)
 endfunction()
 
-# One library per folder from the sources in it; subfolders are included, ISA-specific kernel files
-# are filtered by the kernels folder itself.
-function(taihri_library target dir)
-  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${dir}/*.cpp)
-  add_library(${target} STATIC ${sources})
+# A static library of taihri's own code from the sources listed after the target name (paths
+# relative to the calling folder). Each folder's CMakeLists.txt lists its files, and its link line
+# states which layers it may use.
+function(taihri_library target)
+  add_library(${target} STATIC ${ARGN})
   target_include_directories(${target} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include)
   taihri_warnings(${target})
 endfunction()

@@ -38,23 +38,19 @@ set_tests_properties(convert_demo_models PROPERTIES FIXTURES_SETUP demo_models)
 # overwrite each other's files.
 set(test_tmp ${CMAKE_BINARY_DIR}/test-tmp)
 file(MAKE_DIRECTORY ${test_tmp})
-file(GLOB test_areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
-foreach(area_dir ${test_areas})
-  if(NOT IS_DIRECTORY ${area_dir} OR NOT EXISTS ${area_dir}/CMakeLists.txt AND NOT EXISTS ${area_dir})
-    continue()
-  endif()
-  get_filename_component(area ${area_dir} NAME)
-  if(area STREQUAL "data")
-    continue()
-  endif()
+# Every folder of C++ tests is an area (data/ holds their inputs; c_api/ is the C program below).
+set(test_areas convert demo forward grammar kernels model_file preprocess quant session taihri tokenizer)
+foreach(area ${test_areas})
+  set(area_dir ${CMAKE_CURRENT_SOURCE_DIR}/${area})
   file(GLOB area_sources CONFIGURE_DEPENDS ${area_dir}/*.cpp)
   if(NOT area_sources)
     continue()
   endif()
   set(target taihri_${area}_tests)
   add_executable(${target} ${area_sources})
-  target_link_libraries(${target} PRIVATE taihri_weights_tools taihri_runtime GTest::gtest GTest::gtest_main
-                        nlohmann_json::nlohmann_json taihri_opencv_imgcodecs)
+  target_link_libraries(${target} PRIVATE taihri_session taihri_eval taihri_fixture taihri_weights_tools
+                        GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json Eigen3::Eigen
+                        taihri_opencv_imgcodecs)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${target} PRIVATE
     TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}"

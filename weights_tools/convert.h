@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/model_file.h"
+#include "runtime/model/model_file.h"
 #include "tokenizer/tokenizer.h"
 #include "weights_tools/storage_policy.h"
 

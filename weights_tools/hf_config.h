@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "runtime/model_config.h"
+#include "runtime/model/model_config.h"
 
 namespace taihri {
 

@@ -7,7 +7,7 @@
 
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
-#include "runtime/model_layout.h"
+#include "runtime/model/tensor_table.h"
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
 #include "weights_tools/model_writer.h"

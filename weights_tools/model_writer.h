@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/model_file.h"
+#include "runtime/model/model_file.h"
 
 namespace taihri {
 

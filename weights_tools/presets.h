@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/model_config.h"
+#include "runtime/model/model_config.h"
 
 namespace taihri {
 

@@ -26,8 +26,8 @@
 #include <cstdint>
 #include <string>
 
-#include "runtime/model_file.h"
-#include "runtime/model_layout.h"
+#include "runtime/model/model_file.h"
+#include "runtime/model/tensor_table.h"
 
 namespace taihri {
 

@@ -14,7 +14,12 @@ namespace taihri {
 
 inline constexpr int kJointCount = 22;
 // SMPL body order: the index of a name is its joint id (spec/taihri.md §4).
-extern const std::array<std::string_view, kJointCount> kJointNames;
+inline constexpr std::array<std::string_view, kJointCount> kJointNames = {
+    "pelvis",     "left_hip",      "right_hip",      "spine1",     "left_knee",
+    "right_knee", "spine2",        "left_ankle",     "right_ankle", "spine3",
+    "left_foot",  "right_foot",    "neck",           "left_collar", "right_collar",
+    "head",       "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+    "left_wrist", "right_wrist"};
 
 // The id of a joint name ("left_wrist"), or nullopt.
 std::optional<int> find_joint(std::string_view name);

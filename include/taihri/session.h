@@ -14,13 +14,9 @@
 
 #include "taihri/geometry.h"
 #include "taihri/keypoints.h"
+#include "taihri/kv_cache.h"
 
 namespace taihri {
-
-// How the KV cache stores keys and values. kModelDefault: f16 for files whose Linear layers are
-// quantized (q8/q4), f32 for f32/bf16 files, so the reference path stays the reference
-// (docs/performance.md, "KV cache", has the measurements behind the choice).
-enum class KvCache { kModelDefault, kF32, kF16 };
 
 struct SessionOptions {
   int threads = 0;       // worker threads for kernels; 0: the physical cores

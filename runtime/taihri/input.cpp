@@ -2,7 +2,7 @@
 
 #include <utility>
 
-#include "runtime/resample.h"
+#include "runtime/image/resample.h"
 
 namespace taihri {
 

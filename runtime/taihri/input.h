@@ -6,8 +6,8 @@
 // result_to_json (taihri/result_json.h).
 #pragma once
 
-#include "runtime/image.h"
-#include "runtime/model_config.h"
+#include "runtime/image/image.h"
+#include "runtime/model/model_config.h"
 #include "taihri/geometry.h"
 
 namespace taihri {

@@ -8,13 +8,6 @@
 
 namespace taihri {
 
-const std::array<std::string_view, kJointCount> kJointNames = {
-    "pelvis",     "left_hip",      "right_hip",      "spine1",     "left_knee",
-    "right_knee", "spine2",        "left_ankle",     "right_ankle", "spine3",
-    "left_foot",  "right_foot",    "neck",           "left_collar", "right_collar",
-    "head",       "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist"};
-
 std::optional<int> find_joint(std::string_view name) {
   for (int j = 0; j < kJointCount; ++j) {
     if (kJointNames[static_cast<size_t>(j)] == name) return j;

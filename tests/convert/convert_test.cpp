@@ -10,7 +10,7 @@
 
 #include "convert/safetensors_writer.h"
 #include "kernels/ops.h"
-#include "runtime/model_layout.h"
+#include "runtime/model/tensor_table.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
 #include "weights_tools/hf_config.h"
@@ -364,7 +364,7 @@ TEST(Convert, BadCheckpointsFailWithTheReason) {
 TEST(Convert, CliConvertsAndInspectListsEveryTensor) {
   TempDir dir("cli");
   fs::path out = dir.path() / "t.taihri";
-  std::string cmd = std::string(TAIHRI_CLI) + " convert " + kFixture + " " + out.string() + " > " +
+  std::string cmd = std::string(TAIHRI_CLI) + " convert " + kFixture + " " + out.string() + " --tokenizer " + kTokenizer + " > " +
                     (dir.path() / "convert.txt").string() + " 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   cmd = std::string(TAIHRI_CLI) + " inspect " + out.string() + " > " + (dir.path() / "inspect.txt").string();

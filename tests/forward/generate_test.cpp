@@ -1,12 +1,13 @@
 // Greedy generation: TAIHRI's repetition-penalty semantics, argmax ties, stop ids and budget.
-#include "runtime/generate.h"
+#include "runtime/decode/generate.h"
+#include "runtime/decode/sampling.h"
 
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "random_model.h"
-#include "runtime/weights.h"
+#include "runtime/model/weights.h"
 #include "taihri/error.h"
 
 namespace taihri {

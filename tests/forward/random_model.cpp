@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "kernels/ops.h"
-#include "runtime/model_layout.h"
+#include "runtime/model/tensor_table.h"
 #include "weights_tools/model_writer.h"
 
 namespace taihri::test {

@@ -4,8 +4,8 @@
 
 #include <cstdint>
 
-#include "runtime/model_config.h"
-#include "runtime/model_file.h"
+#include "runtime/model/model_config.h"
+#include "runtime/model/model_file.h"
 
 namespace taihri::test {
 

@@ -1,6 +1,6 @@
 // Text decoder stages: get_rope_index, the interleaved-MRoPE tables, and the decoder with image
 // features, DeepStack and the KV cache against a naive double-precision re-implementation.
-#include "runtime/text.h"
+#include "runtime/qwen3vl/text.h"
 
 #include <gtest/gtest.h>
 
@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "random_model.h"
-#include "runtime/npy.h"
-#include "runtime/weights.h"
+#include "runtime/fixture/npy.h"
+#include "runtime/model/weights.h"
 #include "taihri/error.h"
 
 namespace taihri {

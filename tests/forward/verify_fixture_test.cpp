@@ -1,6 +1,6 @@
 // `taihri verify-fixture` on the shared golden fixture, and the verifier's refusals: a golden
 // file it cannot check and a golden tensor that disagrees must both fail.
-#include "runtime/verify_fixture.h"
+#include "runtime/fixture/verify_fixture.h"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 #include "taihri/error.h"
 #include "weights_tools/convert.h"
 

@@ -1,6 +1,6 @@
 // Vision encoder stages: position-embedding interpolation, rotary angles, and one block plus a
 // DeepStack merger against a naive double-precision re-implementation.
-#include "runtime/vision.h"
+#include "runtime/qwen3vl/vision.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "random_model.h"
-#include "runtime/weights.h"
+#include "runtime/model/weights.h"
 #include "taihri/error.h"
 
 namespace taihri {

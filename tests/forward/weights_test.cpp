@@ -1,5 +1,5 @@
 // Weights: f32 tensors are read in place, bf16 ones upcast exactly once; lookups check shapes.
-#include "runtime/weights.h"
+#include "runtime/model/weights.h"
 
 #include <gtest/gtest.h>
 

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/grammar/taihri_grammar.h"
+#include "runtime/decode/grammar.h"
 
 namespace taihri::grammar::test {
 

@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "runtime/grammar/taihri_grammar.h"
+#include "runtime/decode/grammar.h"
 
 namespace taihri::grammar::test {
 

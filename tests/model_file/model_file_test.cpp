@@ -7,7 +7,7 @@
 #include <fstream>
 #include <random>
 
-#include "runtime/model_file.h"
+#include "runtime/model/model_file.h"
 #include "taihri/error.h"
 #include "weights_tools/model_writer.h"
 

@@ -8,7 +8,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 
 namespace taihri {
 namespace {

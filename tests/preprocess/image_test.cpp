@@ -4,7 +4,7 @@
 #include <cstring>
 #include <vector>
 
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 #include "taihri/error.h"
 
 namespace taihri {

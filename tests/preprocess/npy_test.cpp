@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/npy.h"
+#include "runtime/fixture/npy.h"
 #include "taihri/error.h"
 
 namespace taihri {

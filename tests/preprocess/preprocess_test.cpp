@@ -7,9 +7,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "runtime/image.h"
-#include "runtime/npy.h"
-#include "runtime/preprocess.h"
+#include "runtime/image/image.h"
+#include "runtime/fixture/npy.h"
+#include "runtime/image/preprocess.h"
 #include "taihri/error.h"
 
 namespace taihri {

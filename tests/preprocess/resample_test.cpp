@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "runtime/image.h"
-#include "runtime/resample.h"
+#include "runtime/image/image.h"
+#include "runtime/image/resample.h"
 #include "taihri/error.h"
 
 namespace taihri {

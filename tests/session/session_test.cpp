@@ -11,7 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "runtime/image.h"
+#include "runtime/image/image.h"
 #include "taihri/error.h"
 #include "taihri/session.h"
 #include "tokenizer/tokenizer.h"

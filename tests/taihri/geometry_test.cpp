@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "runtime/resample.h"
+#include "runtime/image/resample.h"
 #include "runtime/taihri/input.h"
 #include "taihri/error.h"
 #include "taihri/geometry.h"

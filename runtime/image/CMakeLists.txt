@@ -1,0 +1,2 @@
+taihri_library(taihri_image image.cpp resample.cpp preprocess.cpp)
+target_link_libraries(taihri_image PUBLIC taihri_model taihri_opencv_core)

@@ -1,0 +1,257 @@
+// One TAIHRI request, end to end (spec/taihri.md): focal unification and crop, Qwen3-VL
+// preprocessing with TAIHRI's pixel limits, the vision encoder, the chat prompt, then
+// grammar-constrained decoding (runtime/decode/constrained.h) or free text, and the decoding of
+// bins to pixels and metres.
+#include "taihri/session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+
+#include "kernels/dispatch.h"
+#include "kernels/thread_pool.h"
+#include "runtime/decode/constrained.h"
+#include "runtime/decode/generate.h"
+#include "runtime/decode/grammar.h"
+#include "runtime/image/image.h"
+#include "runtime/model/model_file.h"
+#include "runtime/image/preprocess.h"
+#include "runtime/taihri/input.h"
+#include "runtime/qwen3vl/text.h"
+#include "runtime/qwen3vl/vision.h"
+#include "runtime/model/weights.h"
+#include "taihri/error.h"
+#include "tokenizer/chat_template.h"
+#include "tokenizer/tokenizer.h"
+
+namespace taihri {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+PixelFormat pixel_format(ImageLayout layout) {
+  switch (layout) {
+    case ImageLayout::kRgb8: return PixelFormat::Rgb8;
+    case ImageLayout::kRgba8: return PixelFormat::Rgba8;
+    case ImageLayout::kBgr8: return PixelFormat::Bgr8;
+    case ImageLayout::kGray8: return PixelFormat::Gray8;
+  }
+  throw Error("unknown image layout");
+}
+
+int channels(ImageLayout layout) {
+  switch (layout) {
+    case ImageLayout::kRgb8:
+    case ImageLayout::kBgr8: return 3;
+    case ImageLayout::kRgba8: return 4;
+    case ImageLayout::kGray8: return 1;
+  }
+  return 0;
+}
+
+grammar::BoxMode grammar_box(BoxMode mode) {
+  switch (mode) {
+    case BoxMode::kOff: return grammar::BoxMode::kOff;
+    case BoxMode::kOn: return grammar::BoxMode::kOn;
+    case BoxMode::kOptional: return grammar::BoxMode::kOptional;
+  }
+  return grammar::BoxMode::kOptional;
+}
+
+}  // namespace
+
+struct Session::Impl {
+  ModelFile file;
+  std::unique_ptr<tok::Tokenizer> tokenizer;
+  std::unique_ptr<Weights> weights;
+  std::unique_ptr<VisionEncoder> vision;
+  std::unique_ptr<TextSession> text;
+  std::shared_ptr<const grammar::Grammar> grammar;
+  std::vector<int16_t> bin_value;  // per id: N of the whole-bin token <N>, or -1
+  std::unique_ptr<kernels::ThreadPool> pool;
+  std::mutex mutex;
+  double load_ms = 0;
+
+  explicit Impl(ModelFile f) : file(std::move(f)) {}
+
+  Result run(const Request& request);
+};
+
+Session::Session(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Session::~Session() = default;
+
+std::unique_ptr<Session> Session::open(const std::string& model_path, const SessionOptions& options) {
+  auto start = Clock::now();
+  if (options.threads < 0) throw Error("threads must not be negative");
+  auto impl = std::make_unique<Impl>(ModelFile::open(model_path));
+  impl->tokenizer = std::make_unique<tok::Tokenizer>(tok::Tokenizer::from_blob(impl->file.tokenizer_section()));
+  const ModelConfig& config = impl->file.config();
+  if (impl->tokenizer->size() > config.text.vocab_size) {
+    throw Error("model file '" + model_path + "': its tokenizer has more ids than the model has logits");
+  }
+  impl->weights = std::make_unique<Weights>(impl->file);
+  impl->vision = std::make_unique<VisionEncoder>(*impl->weights);
+  impl->text = std::make_unique<TextSession>(*impl->weights, options.kv_cache);
+  impl->grammar = grammar::Grammar::compile(
+      grammar::vocabulary_from_tokenizer(*impl->tokenizer, int32_t(config.text.vocab_size)));
+  impl->bin_value = grammar::bin_values(*impl->grammar);
+  impl->pool = std::make_unique<kernels::ThreadPool>(options.threads);
+  impl->vision->set_thread_pool(impl->pool.get());
+  impl->text->set_thread_pool(impl->pool.get());
+  impl->load_ms = ms_since(start);
+  std::unique_ptr<Session> session(new Session(std::move(impl)));
+  if (options.verbose) std::fprintf(stderr, "%s", session->describe().c_str());
+  return session;
+}
+
+std::string Session::describe() const {
+  const ModelConfig& c = impl_->file.config();
+  const auto& g = impl_->grammar->stats();
+  std::ostringstream s;
+  s << "model: " << impl_->file.path() << " (" << impl_->file.tensors().size() << " tensors, "
+    << impl_->file.file_size() / 1000000 << " MB), text " << c.text.num_hidden_layers << "x" << c.text.hidden_size
+    << ", vision " << c.vision.depth << "x" << c.vision.hidden_size << ", vocab " << c.text.vocab_size << "\n"
+    << kernels::describe_kernels() << "\n"
+    << "threads: " << impl_->pool->size() << "\n"
+    << "kv cache: " << kv_cache_type_name(impl_->text->kv_cache_type()) << "\n"
+    << "grammar: " << g.states << " states, " << g.token_edges << " token edges, " << g.table_bytes / 1024
+    << " KiB\n"
+    << "bin decoding: " << c.task.bin_decoding
+    << (std::count(impl_->bin_value.begin(), impl_->bin_value.end(), int16_t(-1)) ==
+                int64_t(impl_->bin_value.size())
+            ? " (bins are digit-spelled in this vocabulary: argmax)\n"
+            : "\n")
+    << "loaded in " << impl_->load_ms << " ms\n";
+  return s.str();
+}
+
+Result Session::run(const Request& request) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->run(request);
+}
+
+Result Session::Impl::run(const Request& request) {
+  auto start = Clock::now();
+  const ModelConfig& config = file.config();
+  const RequestOptions& options = request.options;
+  Result result;
+
+  // The request: image, intrinsics, which joints, which prompt.
+  const ImageView& view = request.image;
+  if (!view.data) throw Error("the request has no image");
+  if (view.width <= 0 || view.height <= 0) throw Error("the image has no pixels");
+  size_t row_bytes = size_t(view.width) * size_t(channels(view.layout));
+  size_t stride = view.stride ? view.stride : row_bytes;
+  if (stride < row_bytes) throw Error("the image stride is smaller than a row of pixels");
+  validate_intrinsics(request.intrinsics);
+  if (options.crop < 0) throw Error("the crop size must not be negative");
+  if (options.max_new_tokens < 0) throw Error("max_new_tokens must not be negative");
+  if (!request.instruction.empty() && !request.joints.empty()) {
+    throw Error("give either an instruction or a joint list, not both");
+  }
+  std::vector<int> joints;
+  std::string prompt_text;
+  if (!request.joints.empty()) {
+    for (const auto& name : request.joints) joints.push_back(joint_index(name));
+    std::vector<int> sorted = joints;
+    std::sort(sorted.begin(), sorted.end());
+    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) throw Error("a joint is requested twice");
+    prompt_text = keypoint_prompt(joints);
+  } else {
+    std::string trimmed = request.instruction;
+    trimmed.erase(0, trimmed.find_first_not_of(" \t\r\n"));
+    if (trimmed.empty()) throw Error("the instruction is empty");
+    prompt_text = request.instruction;
+    if (auto listed = joints_from_prompt(request.instruction)) joints = *listed;
+  }
+  result.requested_joints = joints;
+
+  // spec/taihri.md §2: focal unification, crop, then Qwen3-VL preprocessing with TAIHRI's limits.
+  RgbImage rgb = to_rgb8(PixelBuffer{view.data, view.width, view.height, stride, pixel_format(view.layout)});
+  ModelInput input = unify_focal_and_crop(rgb, request.intrinsics, geometry_options(config.task, options.crop));
+  result.geometry = input.geometry;
+  int64_t min_pixels = options.min_pixels ? options.min_pixels : config.task.task_min_pixels;
+  int64_t max_pixels = options.max_pixels ? options.max_pixels : config.task.task_max_pixels;
+  PreprocessConfig pre = with_pixel_limits(config.preprocess, min_pixels, max_pixels);
+  PixelValues pixels = preprocess_image(input.image, pre);
+  result.timings.preprocess_ms = ms_since(start);
+
+  auto t_vision = Clock::now();
+  PatchGrid grid{pixels.grid_t, pixels.grid_h, pixels.grid_w};
+  VisionFeatures features = vision->encode(pixels.data.data(), pixels.num_patches, std::span(&grid, 1));
+  result.timings.vision_ms = ms_since(t_vision);
+  result.timings.image_tokens = features.tokens;
+
+  // spec/taihri.md §3: system prompt, one user turn with the image then the text.
+  std::vector<tok::ChatMessage> messages;
+  if (!config.task.system_prompt.empty()) {
+    messages.push_back({tok::ChatRole::System, {tok::ChatItem::Text(config.task.system_prompt)}});
+  }
+  messages.push_back({tok::ChatRole::User,
+                      {tok::ChatItem::Image(int32_t(features.tokens)), tok::ChatItem::Text(prompt_text)}});
+  tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, messages);
+  std::vector<int64_t> ids(prompt.ids.begin(), prompt.ids.end());
+  result.timings.prompt_tokens = int64_t(ids.size());
+  int64_t max_new = options.max_new_tokens ? options.max_new_tokens : config.generation.max_new_tokens;
+  if (int64_t(ids.size()) + max_new > config.text.max_position_embeddings) {
+    throw Error("the prompt (" + std::to_string(ids.size()) + " tokens) plus " + std::to_string(max_new) +
+                " new tokens exceeds the model's context of " + std::to_string(config.text.max_position_embeddings));
+  }
+  float penalty = float(options.repetition_penalty < 0 ? config.generation.repetition_penalty : options.repetition_penalty);
+  if (!(penalty > 0) || !std::isfinite(penalty)) throw Error("the repetition penalty must be positive");
+
+  text->truncate(0);
+  text->reserve(int64_t(ids.size()) + max_new);
+  RopeIndex rope = get_rope_index(ids, std::span(&grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id);
+  std::vector<int64_t> generated;
+  if (options.constrained) {
+    // The prefill is the first pass of the constrained decoder (its logits can be sparse too).
+    ConstrainedOptions c;
+    c.request.joints = joints;
+    c.request.any_order = options.any_order;
+    c.request.box = grammar_box(options.box);
+    c.request.max_new_tokens = max_new;
+    c.repetition_penalty = penalty;
+    const BinDecoding bins = options.bin_decoding != BinDecoding::kModelDefault ? options.bin_decoding
+                             : config.task.bin_decoding == "median"             ? BinDecoding::kMedian
+                                                                                : BinDecoding::kArgmax;
+    c.bins = bins == BinDecoding::kMedian ? BinChoice::kMedian : BinChoice::kArgmax;
+    c.jump_forward = options.jump_forward;
+    c.sparse_logits = options.sparse_logits;
+    ConstrainedStats stats;
+    generated = decode_constrained(*text, grammar, bin_value, ids, features, rope, c, stats);
+    result.timings.prefill_ms = stats.prefill_ms;
+    result.timings.decode_ms = stats.decode_ms;
+    result.timings.forward_passes = stats.forward_passes;
+    result.timings.sparse_heads = stats.sparse_heads;
+  } else {
+    auto t_prefill = Clock::now();
+    std::vector<float> logits = text->prefill(ids, &features, rope);
+    result.timings.prefill_ms = ms_since(t_prefill);
+    auto t_decode = Clock::now();
+    GenerateOptions g;
+    g.max_new_tokens = max_new;
+    g.repetition_penalty = penalty;
+    g.stop_ids = config.generation.eos_token_ids;
+    generated = generate_greedy(*text, ids, std::move(logits), g).tokens;
+    result.timings.forward_passes = int64_t(generated.size()) - 1;
+    result.timings.decode_ms = ms_since(t_decode);
+  }
+  result.timings.generated_tokens = int64_t(generated.size());
+
+  std::vector<int32_t> out_ids(generated.begin(), generated.end());
+  std::string raw = tokenizer->decode(out_ids, false);
+  result.keypoints = decode_text(raw, result.geometry, interaction_volume(config.task), joints);
+  result.timings.total_ms = ms_since(start);
+  return result;
+}
+
+}  // namespace taihri
