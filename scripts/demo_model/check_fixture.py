@@ -1,6 +1,8 @@
 """Check qwen3vl_torch.py + processor.py against the transformers golden fixture (qwen3vl-tiny).
 
 Usage: /usr/bin/python3 scripts/demo_model/check_fixture.py [fixture_dir]
+(default: fixtures/qwen3vl-tiny of the shared folder, $TAIHRI_SHARED_DIR or ../shared beside the
+repository, as for scripts/test.sh)
 Prints the max abs error per tensor with PASS/FAIL and exits non-zero on any failure. Tolerances are the
 fixture README's "How to judge a runtime" values (manifest.json itself states none): pixel_values exact,
 integer tensors exact, float32 activations 1e-4, logits 5e-4 (top-20 compared by id -> value).
@@ -20,7 +22,9 @@ from safetensors_io import load_file  # noqa: E402
 
 ACT_TOL = 1e-4
 LOGIT_TOL = 5e-4
-DEFAULT_FIXTURE = "/work/shared/fixtures/qwen3vl-tiny"
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SHARED = os.environ.get("TAIHRI_SHARED_DIR", os.path.join(REPO, "..", "shared"))
+DEFAULT_FIXTURE = os.path.join(SHARED, "fixtures", "qwen3vl-tiny")
 
 
 class Report:

@@ -2,7 +2,7 @@
 synthetic close-range images rendered on the fly (synth.py), in TAIHRI's prompts and output format
 (tasks.py), then exports a Hugging Face folder that `taihri convert` reads like any checkpoint.
 
-    /usr/bin/python3 scripts/demo_model/train.py --out /tmp/demo_train --minutes 100
+    /usr/bin/python3 scripts/demo_model/train.py --out build-demo-train --minutes 100
 
 The run is time-boxed: the learning-rate schedule follows the elapsed fraction of --minutes, so a
 slower machine trains on fewer examples instead of running longer. A checkpoint is written every
