@@ -9,14 +9,10 @@ namespace taihri {
 
 namespace {
 
-bool starts_with(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
-
 TensorStorage packed(DType dtype) { return {dtype, kernels::kLayoutRows16, uint32_t(kernels::kGroupRows)}; }
 
-DType q4_linear_type(const std::string& name) {
-  if (starts_with(name, "model.visual.") || starts_with(name, "model.language_model.layers.0.")) {
-    return DType::Q8_0;
-  }
+DType q4_linear_type(const TensorSpec& spec) {
+  if (spec.tower == Tower::kVision || spec.layer == 0) return DType::Q8_0;
   return DType::Q4_0;
 }
 
@@ -37,7 +33,7 @@ TensorStorage storage_for(const TensorSpec& spec, WeightScheme scheme) {
     case TensorRole::kLinear:
       switch (scheme) {
         case WeightScheme::kQ8: return packed(DType::Q8_0);
-        case WeightScheme::kQ4: return packed(q4_linear_type(spec.name));
+        case WeightScheme::kQ4: return packed(q4_linear_type(spec));
         case WeightScheme::kQ4_0: return packed(DType::Q4_0);
         case WeightScheme::kF32:
         case WeightScheme::kBF16: return {plain, 0, 0};

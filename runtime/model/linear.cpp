@@ -24,8 +24,9 @@ const kernels::QuantizedActivations& LinearInput::quantized(kernels::ThreadPool*
   return q_;
 }
 
-Linear Linear::resolve(const Weights& weights, const std::string& weight_name,
-                       const std::string& bias_name, int64_t out, int64_t in) {
+Linear Linear::resolve(const Weights& weights, const LinearSpec& spec) {
+  const std::string& weight_name = spec.weight.name;
+  const int64_t out = spec.out, in = spec.in;
   Linear l;
   l.out_ = out;
   l.in_ = in;
@@ -44,7 +45,7 @@ Linear Linear::resolve(const Weights& weights, const std::string& weight_name,
     }
     l.f32_ = t.data;
   }
-  if (!bias_name.empty()) l.bias_ = weights.get(bias_name, {out}).data;
+  if (spec.bias) l.bias_ = weights.get(*spec.bias).data;
   return l;
 }
 

@@ -34,10 +34,10 @@ class LinearInput {
 class Linear {
  public:
   Linear() = default;
-  // Resolves `weight_name` as a [out, in] matrix (a 5-D conv kernel counts as [out, rest]) and
-  // the optional bias; throws taihri::Error naming the tensor on a missing one or a wrong shape.
-  static Linear resolve(const Weights& weights, const std::string& weight_name,
-                        const std::string& bias_name, int64_t out, int64_t in);
+  // Resolves the weight as a [out, in] matrix (a 5-D conv kernel counts as [out, rest]) and the
+  // bias when the spec has one; throws taihri::Error naming the tensor on a missing one or a
+  // wrong shape.
+  static Linear resolve(const Weights& weights, const LinearSpec& spec);
 
   // y[rows, out] = act(x · Wᵀ + bias); `act` is None, GeluTanh, GeluErf or Silu.
   void run(LinearInput& x, float* y, kernels::ThreadPool* pool,

@@ -158,6 +158,7 @@ void visit_fields(ModelConfig& c, Visitor&& v) {
   v("vision.deepstack_visual_indexes", c.vision.deepstack_visual_indexes);
   v("vision.hidden_act", c.vision.hidden_act);
   v("vision.layer_norm_eps", c.vision.layer_norm_eps);
+  v("vision.rope_theta", c.vision.rope_theta);
   v("preprocess.min_pixels", c.preprocess.min_pixels);
   v("preprocess.max_pixels", c.preprocess.max_pixels);
   v("preprocess.patch_size", c.preprocess.patch_size);
@@ -222,7 +223,10 @@ ModelConfig parse_config(std::span<const uint8_t> bytes) {
     using T = std::decay_t<decltype(value)>;
     auto it = fields.find(key);
     // Fields added after the first files were written keep their default when absent.
-    if (it == fields.end() && std::string_view(key) == "task.bin_decoding") return;
+    if (it == fields.end() && (std::string_view(key) == "task.bin_decoding" ||
+                               std::string_view(key) == "vision.rope_theta")) {
+      return;
+    }
     if (it == fields.end()) throw Error(std::string("config section lacks field '") + key + "'");
     const T* stored = std::get_if<T>(&it->second);
     if (!stored) throw Error(std::string("config field '") + key + "' has the wrong type");
@@ -259,6 +263,7 @@ void validate_config(const ModelConfig& c) {
   }
   if (!(t.rms_norm_eps > 0) || !(t.rope_theta > 0)) fail("rms_norm_eps and rope_theta must be positive");
   if (t.hidden_act != "silu") fail("text.hidden_act '" + t.hidden_act + "' is not supported (silu only)");
+  if (!t.mrope_interleaved) fail("text.mrope_interleaved = false (chunked MRoPE) is not supported");
   positive(v.depth, "vision.depth", 1024);
   positive(v.hidden_size, "vision.hidden_size", 1 << 16);
   positive(v.num_heads, "vision.num_heads", 1024);
@@ -281,6 +286,7 @@ void validate_config(const ModelConfig& c) {
     fail("more DeepStack features than text layers");
   }
   if (v.hidden_act != "gelu_pytorch_tanh") fail("vision.hidden_act '" + v.hidden_act + "' is not supported");
+  if (!(v.rope_theta > 0) || !std::isfinite(v.rope_theta)) fail("vision.rope_theta must be positive");
   const auto& p = c.preprocess;
   if (p.patch_size != v.patch_size || p.merge_size != v.spatial_merge_size ||
       p.temporal_patch_size != v.temporal_patch_size) {

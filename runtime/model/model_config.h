@@ -44,6 +44,9 @@ struct VisionConfig {
   std::vector<int64_t> deepstack_visual_indexes;
   std::string hidden_act = "gelu_pytorch_tanh";
   double layer_norm_eps = 1e-6;
+  // Qwen3VLVisionRotaryEmbedding's theta, which Hugging Face configs leave at its default.
+  // Files written before this field existed read as 10000.
+  double rope_theta = 10000.0;
 };
 
 // preprocessor_config.json of Qwen2VLImageProcessor(Fast).

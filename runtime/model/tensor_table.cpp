@@ -2,76 +2,143 @@
 
 namespace taihri {
 
-// Names are those of transformers' Qwen3VLForConditionalGeneration state dict (>= 4.57).
-std::vector<TensorSpec> expected_tensors(const ModelConfig& c) {
-  std::vector<TensorSpec> out;
-  auto add = [&](std::string name, std::vector<int64_t> shape, TensorRole role) {
-    out.push_back({std::move(name), std::move(shape), role});
-  };
-  const auto& v = c.vision;
+namespace {
+
+// Builds the specs of one tower; names are those of transformers'
+// Qwen3VLForConditionalGeneration state dict (>= 4.57).
+struct SpecMaker {
+  Tower tower;
+  int64_t layer = -1;
+
+  TensorSpec tensor(std::string name, std::vector<int64_t> shape, TensorRole role) const {
+    return {std::move(name), std::move(shape), role, tower, layer};
+  }
+  LinearSpec linear(const std::string& prefix, int64_t out, int64_t in, bool bias) const {
+    LinearSpec s{tensor(prefix + ".weight", {out, in}, TensorRole::kLinear), std::nullopt, out, in};
+    if (bias) s.bias = tensor(prefix + ".bias", {out}, TensorRole::kBias);
+    return s;
+  }
+  NormSpec norm(const std::string& prefix, int64_t width, bool bias) const {
+    NormSpec s{tensor(prefix + ".weight", {width}, TensorRole::kNormWeight), std::nullopt};
+    if (bias) s.bias = tensor(prefix + ".bias", {width}, TensorRole::kNormBias);
+    return s;
+  }
+};
+
+MergerTensors merger_tensors(const SpecMaker& make, const std::string& prefix, int64_t norm_width,
+                             int64_t merged, int64_t out) {
+  return {make.norm(prefix + ".norm", norm_width, true), make.linear(prefix + ".linear_fc1", merged, merged, true),
+          make.linear(prefix + ".linear_fc2", out, merged, true)};
+}
+
+struct Flattener {
+  std::vector<TensorSpec>& out;
+
+  void add(const TensorSpec& s) { out.push_back(s); }
+  void add(const std::optional<TensorSpec>& s) {
+    if (s) out.push_back(*s);
+  }
+  void add(const LinearSpec& s) {
+    add(s.weight);
+    add(s.bias);
+  }
+  void add(const NormSpec& s) {
+    add(s.weight);
+    add(s.bias);
+  }
+  void add(const MergerTensors& m) {
+    add(m.norm);
+    add(m.fc1);
+    add(m.fc2);
+  }
+};
+
+}  // namespace
+
+VisionTensors vision_tensors(const VisionConfig& v) {
   const int64_t dv = v.hidden_size;
   const int64_t merged = dv * v.spatial_merge_size * v.spatial_merge_size;
-  add("model.visual.patch_embed.proj.weight",
-      {dv, v.in_channels, v.temporal_patch_size, v.patch_size, v.patch_size}, TensorRole::kPatchEmbed);
-  add("model.visual.patch_embed.proj.bias", {dv}, TensorRole::kBias);
-  add("model.visual.pos_embed.weight", {v.num_position_embeddings, dv}, TensorRole::kPosEmbed);
+  SpecMaker make{Tower::kVision};
+  VisionTensors t;
+  const int64_t patch_dim = v.in_channels * v.temporal_patch_size * v.patch_size * v.patch_size;
+  t.patch_embed = {make.tensor("model.visual.patch_embed.proj.weight",
+                               {dv, v.in_channels, v.temporal_patch_size, v.patch_size, v.patch_size},
+                               TensorRole::kPatchEmbed),
+                   make.tensor("model.visual.patch_embed.proj.bias", {dv}, TensorRole::kBias), dv, patch_dim};
+  t.pos_embed = make.tensor("model.visual.pos_embed.weight", {v.num_position_embeddings, dv}, TensorRole::kPosEmbed);
   for (int64_t i = 0; i < v.depth; ++i) {
-    std::string p = "model.visual.blocks." + std::to_string(i) + ".";
-    add(p + "norm1.weight", {dv}, TensorRole::kNormWeight);
-    add(p + "norm1.bias", {dv}, TensorRole::kNormBias);
-    add(p + "norm2.weight", {dv}, TensorRole::kNormWeight);
-    add(p + "norm2.bias", {dv}, TensorRole::kNormBias);
-    add(p + "attn.qkv.weight", {3 * dv, dv}, TensorRole::kLinear);
-    add(p + "attn.qkv.bias", {3 * dv}, TensorRole::kBias);
-    add(p + "attn.proj.weight", {dv, dv}, TensorRole::kLinear);
-    add(p + "attn.proj.bias", {dv}, TensorRole::kBias);
-    add(p + "mlp.linear_fc1.weight", {v.intermediate_size, dv}, TensorRole::kLinear);
-    add(p + "mlp.linear_fc1.bias", {v.intermediate_size}, TensorRole::kBias);
-    add(p + "mlp.linear_fc2.weight", {dv, v.intermediate_size}, TensorRole::kLinear);
-    add(p + "mlp.linear_fc2.bias", {dv}, TensorRole::kBias);
+    const std::string p = "model.visual.blocks." + std::to_string(i);
+    make.layer = i;
+    t.blocks.push_back({make.norm(p + ".norm1", dv, true), make.norm(p + ".norm2", dv, true),
+                        make.linear(p + ".attn.qkv", 3 * dv, dv, true), make.linear(p + ".attn.proj", dv, dv, true),
+                        make.linear(p + ".mlp.linear_fc1", v.intermediate_size, dv, true),
+                        make.linear(p + ".mlp.linear_fc2", dv, v.intermediate_size, true)});
   }
-  // Qwen3VLVisionPatchMerger: the main merger normalises before the 2x2 concat (width dv), the
-  // DeepStack mergers after it (width merged).
-  auto merger = [&](const std::string& p, int64_t norm_width) {
-    add(p + "norm.weight", {norm_width}, TensorRole::kNormWeight);
-    add(p + "norm.bias", {norm_width}, TensorRole::kNormBias);
-    add(p + "linear_fc1.weight", {merged, merged}, TensorRole::kLinear);
-    add(p + "linear_fc1.bias", {merged}, TensorRole::kBias);
-    add(p + "linear_fc2.weight", {v.out_hidden_size, merged}, TensorRole::kLinear);
-    add(p + "linear_fc2.bias", {v.out_hidden_size}, TensorRole::kBias);
-  };
-  merger("model.visual.merger.", dv);
+  make.layer = -1;
+  t.merger = merger_tensors(make, "model.visual.merger", dv, merged, v.out_hidden_size);
   for (size_t j = 0; j < v.deepstack_visual_indexes.size(); ++j) {
-    merger("model.visual.deepstack_merger_list." + std::to_string(j) + ".", merged);
+    t.deepstack_mergers.push_back(merger_tensors(make, "model.visual.deepstack_merger_list." + std::to_string(j),
+                                                 merged, merged, v.out_hidden_size));
   }
+  return t;
+}
 
-  const auto& t = c.text;
-  const int64_t d = t.hidden_size;
-  const int64_t q = t.num_attention_heads * t.head_dim;
-  const int64_t kv = t.num_key_value_heads * t.head_dim;
-  add("model.language_model.embed_tokens.weight", {t.vocab_size, d}, TensorRole::kEmbedding);
-  for (int64_t i = 0; i < t.num_hidden_layers; ++i) {
-    std::string p = "model.language_model.layers." + std::to_string(i) + ".";
-    add(p + "input_layernorm.weight", {d}, TensorRole::kNormWeight);
-    add(p + "self_attn.q_proj.weight", {q, d}, TensorRole::kLinear);
-    add(p + "self_attn.k_proj.weight", {kv, d}, TensorRole::kLinear);
-    add(p + "self_attn.v_proj.weight", {kv, d}, TensorRole::kLinear);
-    if (t.attention_bias) {
-      add(p + "self_attn.q_proj.bias", {q}, TensorRole::kBias);
-      add(p + "self_attn.k_proj.bias", {kv}, TensorRole::kBias);
-      add(p + "self_attn.v_proj.bias", {kv}, TensorRole::kBias);
-    }
-    add(p + "self_attn.o_proj.weight", {d, q}, TensorRole::kLinear);
-    if (t.attention_bias) add(p + "self_attn.o_proj.bias", {d}, TensorRole::kBias);
-    add(p + "self_attn.q_norm.weight", {t.head_dim}, TensorRole::kNormWeight);
-    add(p + "self_attn.k_norm.weight", {t.head_dim}, TensorRole::kNormWeight);
-    add(p + "post_attention_layernorm.weight", {d}, TensorRole::kNormWeight);
-    add(p + "mlp.gate_proj.weight", {t.intermediate_size, d}, TensorRole::kLinear);
-    add(p + "mlp.up_proj.weight", {t.intermediate_size, d}, TensorRole::kLinear);
-    add(p + "mlp.down_proj.weight", {d, t.intermediate_size}, TensorRole::kLinear);
+TextTensors text_tensors(const TextConfig& c) {
+  const int64_t d = c.hidden_size;
+  const int64_t q = c.num_attention_heads * c.head_dim;
+  const int64_t kv = c.num_key_value_heads * c.head_dim;
+  SpecMaker make{Tower::kText};
+  TextTensors t;
+  t.embed_tokens = make.tensor("model.language_model.embed_tokens.weight", {c.vocab_size, d}, TensorRole::kEmbedding);
+  for (int64_t i = 0; i < c.num_hidden_layers; ++i) {
+    const std::string p = "model.language_model.layers." + std::to_string(i);
+    make.layer = i;
+    TextLayerTensors l;
+    l.input_norm = make.norm(p + ".input_layernorm", d, false);
+    l.q_proj = make.linear(p + ".self_attn.q_proj", q, d, c.attention_bias);
+    l.k_proj = make.linear(p + ".self_attn.k_proj", kv, d, c.attention_bias);
+    l.v_proj = make.linear(p + ".self_attn.v_proj", kv, d, c.attention_bias);
+    l.o_proj = make.linear(p + ".self_attn.o_proj", d, q, c.attention_bias);
+    l.q_norm = make.norm(p + ".self_attn.q_norm", c.head_dim, false);
+    l.k_norm = make.norm(p + ".self_attn.k_norm", c.head_dim, false);
+    l.post_norm = make.norm(p + ".post_attention_layernorm", d, false);
+    l.gate_proj = make.linear(p + ".mlp.gate_proj", c.intermediate_size, d, false);
+    l.up_proj = make.linear(p + ".mlp.up_proj", c.intermediate_size, d, false);
+    l.down_proj = make.linear(p + ".mlp.down_proj", d, c.intermediate_size, false);
+    t.layers.push_back(std::move(l));
   }
-  add("model.language_model.norm.weight", {d}, TensorRole::kNormWeight);
-  if (!t.tie_word_embeddings) add("lm_head.weight", {t.vocab_size, d}, TensorRole::kLmHead);
+  make.layer = -1;
+  t.norm = make.norm("model.language_model.norm", d, false);
+  t.lm_head = {make.tensor("lm_head.weight", {c.vocab_size, d}, TensorRole::kLmHead), std::nullopt, c.vocab_size, d};
+  return t;
+}
+
+std::vector<TensorSpec> expected_tensors(const ModelConfig& config) {
+  std::vector<TensorSpec> out;
+  Flattener file{out};
+  const VisionTensors v = vision_tensors(config.vision);
+  file.add(v.patch_embed);
+  file.add(v.pos_embed);
+  for (const VisionBlockTensors& b : v.blocks) {
+    for (const NormSpec* n : {&b.norm1, &b.norm2}) file.add(*n);
+    for (const LinearSpec* l : {&b.qkv, &b.proj, &b.fc1, &b.fc2}) file.add(*l);
+  }
+  file.add(v.merger);
+  for (const MergerTensors& m : v.deepstack_mergers) file.add(m);
+
+  const TextTensors t = text_tensors(config.text);
+  file.add(t.embed_tokens);
+  for (const TextLayerTensors& l : t.layers) {
+    file.add(l.input_norm);
+    // q, k and v weights precede their biases: the order the converter has always written.
+    for (const LinearSpec* p : {&l.q_proj, &l.k_proj, &l.v_proj}) file.add(p->weight);
+    for (const LinearSpec* p : {&l.q_proj, &l.k_proj, &l.v_proj}) file.add(p->bias);
+    file.add(l.o_proj);
+    for (const NormSpec* n : {&l.q_norm, &l.k_norm, &l.post_norm}) file.add(*n);
+    for (const LinearSpec* p : {&l.gate_proj, &l.up_proj, &l.down_proj}) file.add(*p);
+  }
+  file.add(t.norm);
+  if (!config.text.tie_word_embeddings) file.add(t.lm_head);
   return out;
 }
 

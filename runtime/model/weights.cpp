@@ -101,11 +101,11 @@ const F32Tensor& Weights::get(std::string_view name) const {
   return *t;
 }
 
-const F32Tensor& Weights::get(std::string_view name, std::initializer_list<int64_t> shape) const {
-  const F32Tensor& t = get(name);
-  if (t.shape != std::vector<int64_t>(shape)) {
-    throw Error("model tensor " + std::string(name) + " has shape " + shape_string(t.shape) +
-                ", expected " + shape_string(std::vector<int64_t>(shape)));
+const F32Tensor& Weights::get(const TensorSpec& spec) const {
+  const F32Tensor& t = get(spec.name);
+  if (t.shape != spec.shape) {
+    throw Error("model tensor " + spec.name + " has shape " + shape_string(t.shape) + ", expected " +
+                shape_string(spec.shape));
   }
   return t;
 }

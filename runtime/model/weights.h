@@ -6,7 +6,6 @@
 #pragma once
 
 #include <cstdint>
-#include <initializer_list>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -15,6 +14,7 @@
 
 #include "kernels/matmul.h"
 #include "runtime/model/model_file.h"
+#include "runtime/model/tensor_table.h"
 
 namespace taihri {
 
@@ -41,7 +41,7 @@ class Weights {
   // Throws taihri::Error naming the tensor when it is absent.
   const F32Tensor& get(std::string_view name) const;
   // Also checks the shape; throws taihri::Error naming the tensor and both shapes otherwise.
-  const F32Tensor& get(std::string_view name, std::initializer_list<int64_t> shape) const;
+  const F32Tensor& get(const TensorSpec& spec) const;
 
   const ModelConfig& config() const { return config_; }
 

@@ -20,19 +20,9 @@ KvCache parse_kv_cache_type(const std::string& name) {
   throw Error("--kv-cache must be f32 or f16, not '" + name + "'");
 }
 
-namespace {
-
-KvCache resolve_kv_cache(KvCache requested, const Weights& weights) {
-  if (requested != KvCache::kModelDefault) return requested;
-  return weights.find_packed("model.language_model.layers.0.self_attn.q_proj.weight") ? KvCache::kF16
-                                                                                     : KvCache::kF32;
-}
-
-}  // namespace
-
 TextSession::TextSession(const Weights& weights, KvCache kv_cache)
     : weights_(weights), config_(weights.config().text), tokens_(weights.config().tokens),
-      kv_cache_(resolve_kv_cache(kv_cache, weights)) {
+      kv_cache_(kv_cache) {
   const TextConfig& c = config_;
   if (c.num_attention_heads <= 0 || c.num_key_value_heads <= 0 ||
       c.num_attention_heads % c.num_key_value_heads || c.head_dim <= 0 || c.head_dim % 2) {
@@ -45,44 +35,41 @@ TextSession::TextSession(const Weights& weights, KvCache kv_cache)
   vocab_ = c.vocab_size;
   q_dim_ = c.num_attention_heads * c.head_dim;
   kv_dim_ = c.num_key_value_heads * c.head_dim;
-  const std::string embed_name = "model.language_model.embed_tokens.weight";
+  const TextTensors tensors = text_tensors(c);
+  const std::string& embed_name = tensors.embed_tokens.name;
   embed_packed_ = weights_.find_packed(embed_name);
   if (embed_packed_) {
     if (embed_packed_->rows() != vocab_ || embed_packed_->cols() != d) {
       throw Error("model tensor " + embed_name + " is not packed as [vocab, hidden]");
     }
   } else {
-    embed_tokens_ = weights_.get(embed_name, {vocab_, d}).data;
+    embed_tokens_ = weights_.get(tensors.embed_tokens).data;
   }
-  if (weights_.contains("lm_head.weight")) {
-    lm_head_ = Linear::resolve(weights_, "lm_head.weight", "", vocab_, d);
+  if (weights_.contains(tensors.lm_head.weight.name)) {
+    lm_head_ = Linear::resolve(weights_, tensors.lm_head);
   } else if (c.tie_word_embeddings) {
-    lm_head_ = Linear::resolve(weights_, embed_name, "", vocab_, d);
+    lm_head_ = Linear::resolve(weights_, LinearSpec{tensors.embed_tokens, std::nullopt, vocab_, d});
   } else {
-    throw Error("lm_head.weight is missing and tie_word_embeddings is false");
+    throw Error(tensors.lm_head.weight.name + " is missing and tie_word_embeddings is false");
   }
-  final_norm_ = weights_.get("model.language_model.norm.weight", {d}).data;
-  for (int64_t i = 0; i < c.num_hidden_layers; ++i) {
-    const std::string p = "model.language_model.layers." + std::to_string(i);
+  final_norm_ = weights_.get(tensors.norm.weight).data;
+  for (const TextLayerTensors& t : tensors.layers) {
     Layer l;
-    l.input_norm = weights_.get(p + ".input_layernorm.weight", {d}).data;
-    // Biases of q/k/v/o_proj exist only with attention_bias.
-    auto proj = [&](const std::string& name, int64_t out, int64_t in) {
-      const std::string w = p + ".self_attn." + name;
-      return Linear::resolve(weights_, w + ".weight", c.attention_bias ? w + ".bias" : "", out, in);
-    };
-    l.q_proj = proj("q_proj", q_dim_, d);
-    l.k_proj = proj("k_proj", kv_dim_, d);
-    l.v_proj = proj("v_proj", kv_dim_, d);
-    l.o_proj = proj("o_proj", d, q_dim_);
-    l.q_norm = weights_.get(p + ".self_attn.q_norm.weight", {c.head_dim}).data;
-    l.k_norm = weights_.get(p + ".self_attn.k_norm.weight", {c.head_dim}).data;
-    l.post_norm = weights_.get(p + ".post_attention_layernorm.weight", {d}).data;
-    const int64_t inter = c.intermediate_size;
-    l.gate_proj = Linear::resolve(weights_, p + ".mlp.gate_proj.weight", "", inter, d);
-    l.up_proj = Linear::resolve(weights_, p + ".mlp.up_proj.weight", "", inter, d);
-    l.down_proj = Linear::resolve(weights_, p + ".mlp.down_proj.weight", "", d, inter);
+    l.input_norm = weights_.get(t.input_norm.weight).data;
+    l.q_proj = Linear::resolve(weights_, t.q_proj);
+    l.k_proj = Linear::resolve(weights_, t.k_proj);
+    l.v_proj = Linear::resolve(weights_, t.v_proj);
+    l.o_proj = Linear::resolve(weights_, t.o_proj);
+    l.q_norm = weights_.get(t.q_norm.weight).data;
+    l.k_norm = weights_.get(t.k_norm.weight).data;
+    l.post_norm = weights_.get(t.post_norm.weight).data;
+    l.gate_proj = Linear::resolve(weights_, t.gate_proj);
+    l.up_proj = Linear::resolve(weights_, t.up_proj);
+    l.down_proj = Linear::resolve(weights_, t.down_proj);
     layers_.push_back(l);
+  }
+  if (kv_cache_ == KvCache::kModelDefault) {
+    kv_cache_ = layers_.front().q_proj.packed() ? KvCache::kF16 : KvCache::kF32;
   }
 }
 

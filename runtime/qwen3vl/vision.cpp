@@ -58,25 +58,16 @@ std::vector<float> interpolate_pos_embed(const float* table, int64_t side, int64
   return out;
 }
 
-Linear VisionEncoder::linear(const std::string& prefix, int64_t out,
-                                            int64_t in) const {
-  return Linear::resolve(weights_, prefix + ".weight", prefix + ".bias", out, in);
+VisionEncoder::Norm VisionEncoder::norm(const NormSpec& spec) const {
+  return Norm{weights_.get(spec.weight).data, weights_.get(spec.bias.value()).data};
 }
 
-VisionEncoder::Norm VisionEncoder::norm(const std::string& prefix, int64_t dim) const {
-  return Norm{weights_.get(prefix + ".weight", {dim}).data,
-              weights_.get(prefix + ".bias", {dim}).data};
-}
-
-VisionEncoder::Merger VisionEncoder::merger(const std::string& prefix,
-                                            bool postshuffle_norm) const {
-  const int64_t merge = config_.spatial_merge_size;
-  const int64_t merged = config_.hidden_size * merge * merge;
+VisionEncoder::Merger VisionEncoder::merger(const MergerTensors& tensors, bool postshuffle_norm) const {
   Merger m;
   m.postshuffle_norm = postshuffle_norm;
-  m.norm = norm(prefix + ".norm", postshuffle_norm ? merged : config_.hidden_size);
-  m.fc1 = linear(prefix + ".linear_fc1", merged, merged);
-  m.fc2 = linear(prefix + ".linear_fc2", config_.out_hidden_size, merged);
+  m.norm = norm(tensors.norm);
+  m.fc1 = Linear::resolve(weights_, tensors.fc1);
+  m.fc2 = Linear::resolve(weights_, tensors.fc2);
   return m;
 }
 
@@ -92,44 +83,28 @@ VisionEncoder::VisionEncoder(const Weights& weights)
     throw Error("vision head_dim " + std::to_string(head_dim_) +
                 " must be a multiple of 4 for the 2-D rotary embedding");
   }
-  if (c.hidden_act == "gelu_pytorch_tanh") {
-    tanh_gelu_ = true;
-  } else if (c.hidden_act == "gelu") {
-    tanh_gelu_ = false;
-  } else {
-    throw Error("unsupported vision hidden_act '" + c.hidden_act + "'");
-  }
-  patch_dim_ = c.in_channels * c.temporal_patch_size * c.patch_size * c.patch_size;
-  patch_embed_ = Linear::resolve(weights_, "model.visual.patch_embed.proj.weight",
-                                 "model.visual.patch_embed.proj.bias", c.hidden_size, patch_dim_);
+  const VisionTensors tensors = vision_tensors(c);
+  patch_dim_ = tensors.patch_embed.in;
+  patch_embed_ = Linear::resolve(weights_, tensors.patch_embed);
   pos_side_ = int64_t(std::lround(std::sqrt(double(c.num_position_embeddings))));
   if (pos_side_ * pos_side_ != c.num_position_embeddings) {
     throw Error("num_position_embeddings " + std::to_string(c.num_position_embeddings) +
                 " is not a square grid");
   }
-  pos_table_ =
-      weights_.get("model.visual.pos_embed.weight", {c.num_position_embeddings, c.hidden_size})
-          .data;
-  for (int64_t i = 0; i < c.depth; ++i) {
-    const std::string p = "model.visual.blocks." + std::to_string(i);
-    Block b;
-    b.norm1 = norm(p + ".norm1", c.hidden_size);
-    b.norm2 = norm(p + ".norm2", c.hidden_size);
-    b.qkv = linear(p + ".attn.qkv", 3 * c.hidden_size, c.hidden_size);
-    b.proj = linear(p + ".attn.proj", c.hidden_size, c.hidden_size);
-    b.fc1 = linear(p + ".mlp.linear_fc1", c.intermediate_size, c.hidden_size);
-    b.fc2 = linear(p + ".mlp.linear_fc2", c.hidden_size, c.intermediate_size);
-    blocks_.push_back(b);
+  pos_table_ = weights_.get(tensors.pos_embed).data;
+  for (const VisionBlockTensors& t : tensors.blocks) {
+    blocks_.push_back({norm(t.norm1), norm(t.norm2), Linear::resolve(weights_, t.qkv),
+                       Linear::resolve(weights_, t.proj), Linear::resolve(weights_, t.fc1),
+                       Linear::resolve(weights_, t.fc2)});
   }
-  merger_ = merger("model.visual.merger", false);
+  merger_ = merger(tensors.merger, false);
   for (size_t j = 0; j < c.deepstack_visual_indexes.size(); ++j) {
     const int64_t index = c.deepstack_visual_indexes[j];
     if (index < 0 || index >= c.depth) {
       throw Error("deepstack_visual_indexes entry " + std::to_string(index) +
                   " is outside the vision depth " + std::to_string(c.depth));
     }
-    deepstack_mergers_.push_back(
-        merger("model.visual.deepstack_merger_list." + std::to_string(j), true));
+    deepstack_mergers_.push_back(merger(tensors.deepstack_mergers[j], true));
   }
 }
 
@@ -229,7 +204,7 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
     kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
                        dim, eps);
   });
-  run_mlp(b.fc1, b.fc2, tanh_gelu_ ? kernels::Activation::GeluTanh : kernels::Activation::GeluErf, normed,
+  run_mlp(b.fc1, b.fc2, kernels::Activation::GeluTanh, normed,
           projected, rows);
   kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
@@ -281,7 +256,7 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
   for (const PatchGrid& g : grids) {
     const std::vector<float> p = interpolate_pos_embed(pos_table_, pos_side_, dim, g, merge);
     pos_embeds.insert(pos_embeds.end(), p.begin(), p.end());
-    const std::vector<float> a = vision_rotary_angles(g, head_dim_, merge, 10000.0f);
+    const std::vector<float> a = vision_rotary_angles(g, head_dim_, merge, float(config_.rope_theta));
     angles.insert(angles.end(), a.begin(), a.end());
   }
   kernels::add_inplace(hidden.data(), pos_embeds.data(), rows * dim);

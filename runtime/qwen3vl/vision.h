@@ -64,9 +64,8 @@ class VisionEncoder {
     bool postshuffle_norm = false;  // deepstack mergers normalise after the 2×2 concat
   };
 
-  Linear linear(const std::string& prefix, int64_t out, int64_t in) const;
-  Norm norm(const std::string& prefix, int64_t dim) const;
-  Merger merger(const std::string& prefix, bool postshuffle_norm) const;
+  Norm norm(const NormSpec& spec) const;
+  Merger merger(const MergerTensors& tensors, bool postshuffle_norm) const;
   // Buffers of one block, grown to the largest image seen and then reused, so encoding does not
   // allocate (and fault in) tens of megabytes per layer. This makes encode() non-reentrant: one
   // encoder serves one request at a time.
@@ -92,7 +91,6 @@ class VisionEncoder {
   int64_t patch_dim_ = 0;
   int64_t head_dim_ = 0;
   int64_t pos_side_ = 0;
-  bool tanh_gelu_ = true;
   Linear patch_embed_;
   const float* pos_table_ = nullptr;  // [pos_side * pos_side, hidden]
   std::vector<Block> blocks_;

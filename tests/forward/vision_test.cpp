@@ -240,6 +240,24 @@ TEST(VisionEncoder, FirstBlockAndDeepStackMatchNaiveReferenceOverRowChunks) {
   expect_first_block_and_deepstack_match_naive_reference({1, 46, 46});
 }
 
+// The 2-D rotary angles come from the file's vision.rope_theta, not a constant.
+TEST(VisionEncoder, RotaryAnglesUseTheConfiguredTheta) {
+  const PatchGrid grid{1, 4, 6};
+  for (double theta : {10000.0, 250.0}) {
+    ModelConfig config = test::tiny_config();
+    config.vision.rope_theta = theta;
+    const ModelFile file = test::random_model(config, 11);
+    const Weights weights(file);
+    const VisionEncoder encoder(weights);
+    std::vector<float> pixels(size_t(grid.patches() * encoder.patch_dim()), 0.25f);
+    VisionTrace trace;
+    encoder.encode(pixels.data(), grid.patches(), {&grid, 1}, &trace);
+    const int64_t head_dim = config.vision.hidden_size / config.vision.num_heads;
+    EXPECT_EQ(trace.rotary_angles, vision_rotary_angles(grid, head_dim, 2, float(theta))) << theta;
+    EXPECT_NE(trace.rotary_angles, vision_rotary_angles(grid, head_dim, 2, float(theta) * 2)) << theta;
+  }
+}
+
 TEST(VisionEncoder, ImagesAttendOnlyWithinThemselves) {
   const ModelConfig config = test::tiny_config();
   const ModelFile file = test::random_model(config, 12, DType::BF16);

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -255,6 +256,40 @@ TEST(ModelConfig, BinDecodingIsOptionalAndChecked) {
   EXPECT_THROW(validate_config(c), Error);
   c.task.bin_decoding = "argmax";
   EXPECT_NO_THROW(validate_config(c));
+}
+
+// Files written before vision.rope_theta existed lack the field: they read as 10000, the theta
+// they were run with.
+TEST(ModelConfig, VisionRopeThetaIsOptionalAndChecked) {
+  ModelConfig c = small_config();
+  c.vision.rope_theta = 500.0;
+  std::vector<uint8_t> bytes = serialize_config(c);
+  EXPECT_EQ(parse_config(bytes).vision.rope_theta, 500.0);
+  // One double field: 2-byte key length, key, type byte, 4-byte payload length, 8 bytes.
+  const std::string key = "vision.rope_theta";
+  auto at = std::search(bytes.begin(), bytes.end(), key.begin(), key.end());
+  ASSERT_NE(at, bytes.end());
+  bytes.erase(at - 2, at + std::ptrdiff_t(key.size() + 1 + 4 + 8));
+  EXPECT_EQ(parse_config(bytes).vision.rope_theta, 10000.0);
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    c.vision.rope_theta = bad;
+    EXPECT_THROW(validate_config(c), Error) << bad;
+  }
+}
+
+// Qwen3-VL interleaves the MRoPE sections; the decoder implements only that, so a file that
+// says otherwise is refused instead of being run interleaved.
+TEST(ModelConfig, NonInterleavedMropeIsRefused) {
+  ModelConfig c = small_config();
+  c.text.mrope_interleaved = false;
+  try {
+    validate_config(c);
+    FAIL() << "mrope_interleaved = false was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("mrope_interleaved"), std::string::npos) << e.what();
+  }
+  const std::vector<uint8_t> bytes = serialize_config(c);
+  EXPECT_NO_THROW(parse_config(bytes));
 }
 
 }  // namespace

@@ -97,15 +97,15 @@ TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
   EXPECT_EQ(parse_weight_scheme("q4_0"), WeightScheme::kQ4_0);
   EXPECT_THROW(parse_weight_scheme("q5"), Error);
   EXPECT_THROW(parse_weight_scheme("f16"), Error);
-  const auto linear = [](const char* name) { return TensorSpec{name, {64, 64}, TensorRole::kLinear}; };
-  const TensorSpec mlp = linear("model.language_model.layers.1.mlp.down_proj.weight");
+  const TensorSpec mlp{"model.language_model.layers.1.mlp.down_proj.weight", {64, 64}, TensorRole::kLinear,
+                       Tower::kText, 1};
   EXPECT_EQ(storage_for(mlp, WeightScheme::kQ4_0).dtype, DType::Q4_0);
   EXPECT_TRUE(storage_for(mlp, WeightScheme::kQ4_0).packed());
   EXPECT_EQ(storage_for(mlp, WeightScheme::kQ8).dtype, DType::Q8_0);
-  const TensorSpec embedding{"model.language_model.embed_tokens.weight", {64, 64}, TensorRole::kEmbedding};
-  const TensorSpec norm{"model.language_model.norm.weight", {64}, TensorRole::kNormWeight};
-  const TensorSpec patch{"model.visual.patch_embed.proj.weight", {64, 3, 2, 16, 16}, TensorRole::kPatchEmbed};
-  const TensorSpec pos{"model.visual.pos_embed.weight", {64, 64}, TensorRole::kPosEmbed};
+  const TensorSpec embedding{"model.language_model.embed_tokens.weight", {64, 64}, TensorRole::kEmbedding, Tower::kText};
+  const TensorSpec norm{"model.language_model.norm.weight", {64}, TensorRole::kNormWeight, Tower::kText};
+  const TensorSpec patch{"model.visual.patch_embed.proj.weight", {64, 3, 2, 16, 16}, TensorRole::kPatchEmbed, Tower::kVision};
+  const TensorSpec pos{"model.visual.pos_embed.weight", {64, 64}, TensorRole::kPosEmbed, Tower::kVision};
   for (WeightScheme scheme : {WeightScheme::kQ8, WeightScheme::kQ4, WeightScheme::kQ4_0}) {
     EXPECT_EQ(storage_for(embedding, scheme).dtype, DType::Q8_0);
     EXPECT_TRUE(storage_for(embedding, scheme).packed());
