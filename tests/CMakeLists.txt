@@ -75,6 +75,15 @@ foreach(area ${test_areas})
                                   ENVIRONMENT "TMPDIR=${test_tmp}")
 endforeach()
 
+# What a robot installs names no folder of the machine that built it.
+add_test(NAME no_build_paths_in_binaries
+         COMMAND sh -c "for f in \"$<TARGET_FILE:taihri>\" \"$<TARGET_FILE:taihri_c>\"; do \
+                          if grep -aqF -e '${CMAKE_SOURCE_DIR}' -e '${CMAKE_BINARY_DIR}' -e '${TAIHRI_SHARED_DIR}' \"$f\"; then \
+                            echo \"$f holds a path of the build machine\"; exit 1; \
+                          fi; \
+                        done")
+set_tests_properties(no_build_paths_in_binaries PROPERTIES LABELS build)
+
 # The C API from a C program.
 add_executable(taihri_c_api_test ${CMAKE_CURRENT_SOURCE_DIR}/c_api/c_api_test.c)
 target_link_libraries(taihri_c_api_test PRIVATE taihri_c)
