@@ -157,12 +157,9 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     taihri::RgbImage image = load_image(path);
     request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
     taihri::Result r = session->run(request);
-    const auto& t = r.timings;
     json.image = path;
-    json.timings_ms = {{"preprocess", t.preprocess_ms}, {"vision", t.vision_ms}, {"prefill", t.prefill_ms},
-                       {"decode", t.decode_ms},         {"total", t.total_ms}};
     json.indent = batch ? -1 : 2;
-    std::string text = taihri::result_to_json(r.keypoints, r.geometry, json);
+    std::string text = taihri::result_to_json(r, json);
     std::fprintf(out, "%s\n", text.c_str());
     std::fflush(out);
     if (!overlay_path.empty()) {

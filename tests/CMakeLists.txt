@@ -84,6 +84,16 @@ add_test(NAME no_build_paths_in_binaries
                         done")
 set_tests_properties(no_build_paths_in_binaries PROPERTIES LABELS build)
 
+# The Python module (python/taihri, ctypes over libtaihri.so) on Debian's python3 with numpy and
+# PIL (scripts/setup.sh installs them), against the CLI's answers on the demo model.
+# A cross build's library cannot load into the build machine's python.
+if(NOT CMAKE_CROSSCOMPILING)
+  set(TAIHRI_PYTHON3 /usr/bin/python3 CACHE FILEPATH "python3 with numpy and PIL, for the Python module's tests")
+  add_test(NAME python_module COMMAND ${TAIHRI_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_session.py)
+  set_tests_properties(python_module PROPERTIES LABELS python
+                       ENVIRONMENT "TAIHRI_LIBRARY=$<TARGET_FILE:taihri_c>;TAIHRI_CLI=${taihri_cli};TAIHRI_DEMO_DIR=${CMAKE_SOURCE_DIR}/apps/demo;TMPDIR=${test_tmp}")
+endif()
+
 # The C API from a C program.
 add_executable(taihri_c_api_test ${CMAKE_CURRENT_SOURCE_DIR}/c_api/c_api_test.c)
 target_link_libraries(taihri_c_api_test PRIVATE taihri_c)

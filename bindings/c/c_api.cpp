@@ -8,6 +8,7 @@
 
 #include "taihri/error.h"
 #include "taihri/result_json.h"
+#include "taihri/robot_frame.h"
 #include "taihri/session.h"
 
 struct taihri_session {
@@ -98,12 +99,26 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
       default: throw taihri::Error("unknown image layout " + std::to_string(enum_field(image->layout)));
     }
     r.intrinsics = {intrinsics->fx, intrinsics->fy, intrinsics->cx, intrinsics->cy};
+    taihri::ResultJsonOptions json;
+    json.indent = -1;
+    if (request->task) json.task = &taihri::find_task(request->task);
+    if (request->extrinsics) {
+      taihri::RigidTransform transform;
+      for (int i = 0; i < 16; ++i) transform.m[size_t(i / 4)][size_t(i % 4)] = request->extrinsics[i];
+      taihri::validate_rigid(transform);
+      json.extrinsics = transform;
+    }
     if (request->instruction && request->keypoints) throw taihri::Error("give either an instruction or keypoints");
     if (request->instruction) r.instruction = request->instruction;
+    const auto request_joints = [&](const std::vector<int>& ids) {
+      for (int id : ids) r.joints.emplace_back(taihri::kJointNames[size_t(id)]);
+    };
     if (request->keypoints) {
-      for (int id : taihri::parse_joint_list(request->keypoints)) r.joints.emplace_back(taihri::kJointNames[size_t(id)]);
+      request_joints(taihri::parse_joint_list(request->keypoints));
+    } else if (!request->instruction && json.task) {
+      request_joints(json.task->joints);
     }
-    if (!request->instruction && !request->keypoints) throw taihri::Error("give an instruction or keypoints");
+    if (!request->instruction && r.joints.empty()) throw taihri::Error("give an instruction, keypoints or a task");
     switch (enum_field(request->box)) {
       case TAIHRI_BOX_OPTIONAL: r.options.box = taihri::BoxMode::kOptional; break;
       case TAIHRI_BOX_ON: r.options.box = taihri::BoxMode::kOn; break;
@@ -122,10 +137,7 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
     }
     auto result = std::make_unique<taihri_result>();
     result->result = session->session->run(r);
-    taihri::ResultJsonOptions json;
-    json.indent = -1;
-    json.timings_ms = {{"total", result->result.timings.total_ms}};
-    result->json = taihri::result_to_json(result->result.keypoints, result->result.geometry, json);
+    result->json = taihri::result_to_json(result->result, json);
     *out = result.release();
   });
 }

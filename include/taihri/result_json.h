@@ -23,4 +23,9 @@ struct ResultJsonOptions {
 std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,
                            const ResultJsonOptions& options);
 
+struct Result;  // include/taihri/session.h
+// The JSON of one Session::run as `taihri run` writes it: options.timings_ms become the run's
+// stages (preprocess, vision, prefill, decode, total).
+std::string result_to_json(const Result& result, ResultJsonOptions options);
+
 }  // namespace taihri

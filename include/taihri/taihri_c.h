@@ -55,6 +55,12 @@ typedef struct {
   int crop;                  /* 0: no crop */
   int any_order;             /* requested joints in any order */
   taihri_bin_decoding bin_decoding;
+  /* An interaction task (`taihri run --task`: hand_shake, hug, ...): its joints are requested
+   * when neither instruction nor keypoints is set, and the JSON gains "task". NULL: none. */
+  const char* task;
+  /* The camera-to-base transform of `--extrinsics`, 16 doubles, row-major 4x4 in metres; the
+   * JSON gains keypoints_robot. NULL: none. */
+  const double* extrinsics;
 } taihri_request;
 
 /* Fills *request with the defaults (box optional, model defaults, no crop). */
@@ -68,7 +74,8 @@ TAIHRI_C_API taihri_status taihri_run(taihri_session* session, const taihri_imag
                          const taihri_request* request, taihri_result** out);
 TAIHRI_C_API void taihri_result_free(taihri_result* result);
 
-/* The result JSON of `taihri run` (docs/json-schema.md); owned by the result. */
+/* The result JSON `taihri run --json` writes for the same image and request, on one line and
+ * without "image" (docs/json-schema.md); owned by the result. */
 TAIHRI_C_API const char* taihri_result_json(const taihri_result* result);
 TAIHRI_C_API const char* taihri_result_raw_text(const taihri_result* result);
 TAIHRI_C_API int taihri_result_joint_count(const taihri_result* result);

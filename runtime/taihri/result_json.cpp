@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "taihri/session.h"
+
 namespace taihri {
 
 namespace {
@@ -80,6 +82,13 @@ std::string result_to_json(const KeypointResult& result, const InputGeometry& ge
   for (const auto& [stage, ms] : options.timings_ms) timings[stage] = ms;
   out["timings_ms"] = std::move(timings);
   return out.dump(options.indent, ' ', false, Json::error_handler_t::replace);
+}
+
+std::string result_to_json(const Result& result, ResultJsonOptions options) {
+  const Timings& t = result.timings;
+  options.timings_ms = {{"preprocess", t.preprocess_ms}, {"vision", t.vision_ms}, {"prefill", t.prefill_ms},
+                        {"decode", t.decode_ms},         {"total", t.total_ms}};
+  return result_to_json(result.keypoints, result.geometry, options);
 }
 
 }  // namespace taihri

@@ -88,6 +88,29 @@ int main(int argc, char** argv) {
   CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
   CHECK(taihri_run(session, NULL, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
 
+  /* A task alone requests its joints; with extrinsics the JSON carries the robot frame. */
+  const double camera_to_base[16] = {0, 0, 1, 0.1, -1, 0, 0, 0, 0, -1, 0, 1.2, 0, 0, 0, 1};
+  request.task = "hand_shake";
+  request.extrinsics = camera_to_base;
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_OK);
+  if (result) {
+    const char* json = taihri_result_json(result);
+    CHECK(strstr(json, "\"task\"") != NULL);
+    CHECK(strstr(json, "\"keypoints_robot\"") != NULL);
+    CHECK(strstr(json, "\"prefill\"") != NULL);
+    CHECK(taihri_result_joint_count(result) > 0);
+    taihri_result_free(result);
+    result = NULL;
+  }
+  request.task = "juggling";
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(strstr(taihri_last_error(), "juggling") != NULL);
+  request.task = "hand_shake";
+  const double scaled[16] = {2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1};
+  request.extrinsics = scaled;
+  CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(result == NULL);
+
   taihri_session_close(session);
   if (failures) {
     fprintf(stderr, "%d check(s) failed\n", failures);
