@@ -1,5 +1,5 @@
 # The `taihri` command: one file per subcommand, each registering itself (apps/command.h).
-add_executable(taihri main.cpp flags.cpp progress.cpp overlay.cpp
+add_executable(taihri main.cpp flags.cpp camera_flags.cpp progress.cpp overlay.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
                cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
                cmd_verify_fixture.cpp)

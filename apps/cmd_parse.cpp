@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/camera_flags.h"
 #include "apps/command.h"
 #include "apps/flags.h"
 #include "runtime/model/model_config.h"
@@ -20,11 +21,11 @@ namespace {
 
 const char kUsage[] =
     "usage: taihri parse (--text \"<raw TAIHRI output>\" | --text-file F) --image-size WxH\n"
-    "                    --fx F [--fy F] --cx C --cy C [--crop N] [--keypoints a,b,c]\n"
+    "                    (--fx F [--fy F] --cx C --cy C | --camera-info FILE) [--crop N] [--keypoints a,b,c]\n"
     "                    [--extrinsics cam_to_base.json] [--task T] [--image NAME]\n"
     "                    [--json OUT] [--compact]\n"
     "  --image-size WxH  the original image's size, in pixels\n"
-    "  --fx/--fy/--cx/--cy  its intrinsics in pixels (--fy defaults to --fx)\n"
+    "%s"
     "  --crop N          the centre crop the model input had (at most N x N after focal\n"
     "                    unification; default none)\n"
     "  --keypoints LIST  the joints that were requested; any the text lacks are reported\n"
@@ -60,11 +61,11 @@ std::string read_file(const std::string& path) {
 
 TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no model)") {
   const taihri::app::Flags flags(args,
-                                 {"text", "text-file", "image-size", "fx", "fy", "cx", "cy",
+                                 {"text", "text-file", "image-size", "fx", "fy", "cx", "cy", "camera-info",
                                   "crop", "keypoints", "extrinsics", "task", "image", "json"},
                                  {"help", "compact"});
   if (flags.has("help")) {
-    std::fputs(kUsage, stdout);
+    std::printf(kUsage, taihri::app::kCameraFlagsUsage);
     return 0;
   }
   if (!flags.positionals().empty()) {
@@ -76,10 +77,10 @@ TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no mode
   const std::string text =
       flags.has("text") ? flags.require("text") : read_file(flags.require("text-file"));
   const ImageSize size = parse_image_size(flags.require("image-size"));
-  const double fx = taihri::app::parse_double("fx", flags.require("fx"));
-  const taihri::Intrinsics intrinsics{fx, flags.get_double("fy", fx),
-                                      taihri::app::parse_double("cx", flags.require("cx")),
-                                      taihri::app::parse_double("cy", flags.require("cy"))};
+  const std::optional<taihri::app::CameraFlags> camera = taihri::app::CameraFlags::read(flags);
+  if (!camera) throw taihri::Error("give the camera with --fx, --cx, --cy (--fy) or --camera-info FILE");
+  std::vector<std::string> camera_problems;
+  const taihri::Intrinsics intrinsics = camera->for_image(size.width, size.height, camera_problems);
   const long long crop = flags.get_int("crop", 0);
   if (flags.has("crop") && (crop <= 0 || crop > 65536)) {
     throw taihri::Error("--crop must be 1..65536 pixels");
@@ -98,8 +99,9 @@ TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no mode
   const taihri::InputGeometry geometry = taihri::plan_input_geometry(
       size.width, size.height, intrinsics,
       taihri::geometry_options(task_config, static_cast<int>(crop)));
-  const taihri::KeypointResult result = taihri::decode_text(
+  taihri::KeypointResult result = taihri::decode_text(
       text, geometry, taihri::interaction_volume(task_config), requested);
+  result.problems.insert(result.problems.begin(), camera_problems.begin(), camera_problems.end());
   const std::string json = taihri::result_to_json(result, geometry, options) + "\n";
   if (auto out_path = flags.get("json")) {
     std::ofstream out(*out_path, std::ios::binary);

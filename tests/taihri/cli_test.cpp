@@ -79,6 +79,41 @@ TEST(ParseCli, WritesTheResultJson) {
   EXPECT_DOUBLE_EQ(nlohmann::json::parse(written)["input"]["scale_y"].get<double>(), 1.0);
 }
 
+// --camera-info with each format gives the JSON the flags give; a calibration of another size is
+// scaled to the image (problems say so).
+TEST(ParseCli, CameraInfoFilesGiveTheJsonOfTheFlags) {
+  const std::string flags = run_cli("parse --text " + kAnswer +
+                                    " --image-size 640x480 --fx 600 --fy 602 --cx 320.5 --cy 241 --compact").out;
+  ASSERT_FALSE(flags.empty());
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {"cli_camera.json", R"({"fx": 600, "fy": 602, "cx": 320.5, "cy": 241, "width": 640, "height": 480})"},
+      {"cli_camera_opencv.yml",
+       "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n"
+       "   cols: 3\n   dt: d\n   data: [ 600., 0., 320.5, 0., 602., 241., 0., 0., 1. ]\n"},
+      {"cli_camera_opencv.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n<image_height>480</image_height>\n"
+       "<camera_matrix type_id=\"opencv-matrix\"><rows>3</rows><cols>3</cols><dt>d</dt>\n"
+       "<data>600. 0. 320.5 0. 602. 241. 0. 0. 1.</data></camera_matrix>\n</opencv_storage>\n"},
+      {"cli_camera_ros.yaml",
+       "height: 480\nwidth: 640\ndistortion_model: plumb_bob\nD: [0, 0, 0, 0, 0]\n"
+       "K: [600, 0, 320.5, 0, 602, 241, 0, 0, 1]\n---\n"},
+  };
+  for (const auto& [name, text] : files) {
+    const CliRun r = run_cli("parse --text " + kAnswer + " --image-size 640x480 --compact --camera-info " +
+                             write_file(name, text));
+    ASSERT_EQ(r.code, 0) << name << ": " << r.err;
+    EXPECT_EQ(r.out, flags) << name;
+  }
+  const std::string big = write_file("cli_camera_big.json", R"({"fx": 1200, "fy": 1204, "cx": 641, "cy": 482, "width": 1280, "height": 960})");
+  const CliRun scaled = run_cli("parse --text " + kAnswer + " --image-size 640x480 --compact --camera-info " + big);
+  ASSERT_EQ(scaled.code, 0) << scaled.err;
+  const nlohmann::json a = nlohmann::json::parse(scaled.out), b = nlohmann::json::parse(flags);
+  EXPECT_EQ(a["keypoints_3d"], b["keypoints_3d"]);
+  EXPECT_EQ(a["keypoints_2d"], b["keypoints_2d"]);
+  ASSERT_EQ(a["problems"].size(), 1u);
+  EXPECT_NE(a["problems"][0].get<std::string>().find("scaled by 0.5 x 0.5"), std::string::npos) << scaled.out;
+}
+
 TEST(ParseCli, FailsWithOneLineOnBadInput) {
   const std::string base = "parse --text " + kAnswer + " ";
   const std::string good = "--image-size 640x480 --fx 500 --cx 320 --cy 240";
@@ -104,6 +139,12 @@ TEST(ParseCli, FailsWithOneLineOnBadInput) {
       base + good + " --text-file /nonexistent/answer.txt",
       "parse " + good,
       base + good + " --bogus 1",
+      base + good + " --camera-info " + write_file("cli_camera_ok.json", R"({"fx": 500, "cx": 320, "cy": 240})"),
+      base + "--image-size 640x480 --camera-info /nonexistent/camera.yaml",
+      base + "--image-size 640x480 --camera-info " + write_file("cli_camera_bad.yaml", "width: 640\nK: [1, 0]\n"),
+      base + "--image-size 640x360 --camera-info " +
+          write_file("cli_camera_43.json", R"({"fx": 500, "cx": 320, "cy": 240, "width": 640, "height": 480})"),
+      base + "--image-size 640x480 --fx 500 --cy 240",
   };
   for (const std::string& args : bad) {
     const CliRun r = run_cli(args);
