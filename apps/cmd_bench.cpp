@@ -31,6 +31,7 @@
 #include "runtime/decode/sampling.h"
 #include "runtime/model/model_file.h"
 #include "runtime/image/preprocess.h"
+#include "taihri/camera_info.h"
 #include "taihri/geometry.h"
 #include "taihri/session.h"
 #include "runtime/qwen3vl/text.h"
@@ -64,12 +65,10 @@ std::pair<int, int> parse_size(const std::string& text) {
   return {int(w), int(h)};
 }
 
-// The model input of a camera frame: focal unification to the model's unified focal (principal
-// point at the centre, no crop), then the processor's resize under TAIHRI's pixel limits.
-taihri::ImageSize camera_model_input(const std::string& camera, double fx, const taihri::ModelConfig& config) {
-  const auto [w, h] = parse_size(camera);
-  const taihri::InputGeometry g = taihri::plan_input_geometry(
-      w, h, {fx, fx, w / 2.0, h / 2.0}, {config.task.unified_focal, 0});
+// The model input of a camera frame: focal unification to the model's unified focal (no crop),
+// then the processor's resize under TAIHRI's pixel limits.
+taihri::ImageSize camera_model_input(int w, int h, const taihri::Intrinsics& k, const taihri::ModelConfig& config) {
+  const taihri::InputGeometry g = taihri::plan_input_geometry(w, h, k, {config.task.unified_focal, 0});
   const taihri::PreprocessConfig pre = taihri::with_pixel_limits(
       config.preprocess, config.task.task_min_pixels, config.task.task_max_pixels);
   return taihri::model_input_size(g.crop.width, g.crop.height, pre);
@@ -142,20 +141,23 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
 
 int run_bench(const std::vector<std::string>& args) {
   taihri::app::Flags flags(
-      args, {"model", "image-size", "camera", "fx", "prompt-tokens", "gen-tokens", "threads", "json", "kv-cache"},
+      args, {"model", "image-size", "camera", "fx", "camera-info", "prompt-tokens", "gen-tokens", "threads", "json",
+             "kv-cache"},
       {"help", "answers"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
-                 "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F]\n"
+                 "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F | --camera-info FILE]\n"
                  "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers]\n"
-                 "                    [--kv-cache f32|f16] [--json out.json]\n");
+                 "                    [--kv-cache f32|f16] [--json out.json]\n"
+                 "  --camera-info FILE  a calibration file with the camera's size (JSON, OpenCV or ROS YAML):\n"
+                 "                      the frame --camera WxH --fx F would give, with its own fy, cx, cy\n");
     return flags.has("help") ? 0 : 2;
   }
   if (flags.get("camera").has_value() != flags.get("fx").has_value()) {
     throw taihri::Error("--camera and --fx go together");
   }
-  if (flags.get("camera") && flags.get("image-size")) {
-    throw taihri::Error("give either --image-size or --camera, not both");
+  if (flags.has("camera") + flags.has("image-size") + flags.has("camera-info") > 1) {
+    throw taihri::Error("give one of --image-size, --camera and --camera-info");
   }
   const long long prompt_tokens = flags.get_int("prompt-tokens", 512);
   const long long gen_tokens = flags.get_int("gen-tokens", 32);
@@ -187,7 +189,14 @@ int run_bench(const std::vector<std::string>& args) {
   } else if (const auto camera = flags.get("camera")) {
     const double fx = taihri::app::parse_double("--fx", *flags.get("fx"));
     if (!(fx > 0) || fx > 1e6) throw taihri::Error("--fx must be a positive focal length in pixels");
-    input_size = camera_model_input(*camera, fx, config);
+    const auto [w, h] = parse_size(*camera);
+    input_size = camera_model_input(w, h, {fx, fx, w / 2.0, h / 2.0}, config);
+  } else if (const auto path = flags.get("camera-info")) {
+    const taihri::CameraInfo info = taihri::load_camera_info(*path);
+    if (info.width <= 0 || info.height <= 0) {
+      throw taihri::Error(*path + " gives no image size (width and height), which bench needs for the frame");
+    }
+    input_size = camera_model_input(info.width, info.height, info.intrinsics, config);
   }
   if (input_size) {
     const taihri::ImageSize input = *input_size;

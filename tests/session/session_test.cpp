@@ -441,8 +441,24 @@ TEST(TaihriBench, ReportsEveryFigureAndRefusesBadFlags) {
   EXPECT_NEAR(j["decode_roofline_share"].get<double>(),
               j["decode_alternated_tok_s"].get<double>() / j["decode_roofline_tok_s"].get<double>(), 1e-9);
 
+  // A calibration file stands for --camera WxH --fx F: the same frame, so the same image tokens.
+  const std::string camera_json = (dir / "camera.json").string();
+  std::ofstream(camera_json) << R"({"fx": 300, "cx": 80, "cy": 60, "width": 160, "height": 120})";
+  const std::string frame_json = (dir / "frame.json").string(), file_json = (dir / "file.json").string();
+  const std::string short_run = "--prompt-tokens 2 --gen-tokens 1 --threads 2 --json ";
+  ASSERT_EQ(bench(model + "--camera 160x120 --fx 300 " + short_run + frame_json, dir / "log.txt"), 0)
+      << slurp(dir / "log.txt");
+  ASSERT_EQ(bench(model + "--camera-info " + camera_json + " " + short_run + file_json, dir / "log.txt"), 0)
+      << slurp(dir / "log.txt");
+  EXPECT_EQ(nlohmann::json::parse(slurp(frame_json))["image_tokens"],
+            nlohmann::json::parse(slurp(file_json))["image_tokens"]);
+  const std::string sizeless = (dir / "sizeless.json").string();
+  std::ofstream(sizeless) << R"({"fx": 300, "cx": 80, "cy": 60})";
+
   for (const std::string& args : {model + "--gen-tokens 0", model + "--prompt-tokens -1", model + "--threads 999",
                                   model + "--image-size 64x", model + "--camera 640x480",
+                                  model + "--camera-info " + sizeless, model + "--camera-info /nonexistent.yaml",
+                                  model + "--camera-info " + camera_json + " --image-size 64x64",
                                   std::string("--model /nonexistent.taihri"), model + "--kv-cache int4"}) {
     EXPECT_NE(bench(args, dir / "err.txt"), 0) << args;
     const std::string err = slurp(dir / "err.txt");
