@@ -18,14 +18,16 @@ struct ResultJsonOptions {
   const TaskAffordance* task = nullptr;      // adds "task" with its targets
   std::vector<std::pair<std::string, double>> timings_ms;  // stage name and milliseconds
   int indent = 2;  // -1: one line, for JSON lines
+  int question = -1;  // >= 0: the index of the question among several on one frame
 };
 
 std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,
                            const ResultJsonOptions& options);
 
 struct Result;  // include/taihri/session.h
-// The JSON of one Session::run as `taihri run` writes it: options.timings_ms become the run's
-// stages (preprocess, vision, prefill, decode, total).
+// The JSON of one Session::run (or ask) as `taihri run` writes it: options.timings_ms become the
+// run's stages (preprocess, vision, prefill, decode, total), and with options.question >= 0
+// "question" and "frame_reused" are added.
 std::string result_to_json(const Result& result, ResultJsonOptions options);
 
 }  // namespace taihri

@@ -57,20 +57,32 @@ struct RequestOptions {
   BinDecoding bin_decoding = BinDecoding::kModelDefault;  // the model file's task.bin_decoding
 };
 
+// What is asked about a frame: either an instruction ("shake my right hand", or the
+// keypoint-list template), or joints.
+struct Question {
+  std::string instruction;
+  std::vector<std::string> joints;
+  RequestOptions options;  // its crop, min_pixels and max_pixels belong to the frame
+};
+
 struct Request {
   ImageView image;
   Intrinsics intrinsics;
-  // Either an instruction ("shake my right hand", or the keypoint-list template), or joints.
   std::string instruction;
   std::vector<std::string> joints;
   RequestOptions options;
+
+  Question question() const { return {instruction, joints, options}; }
 };
 
 struct Timings {
+  // A reused frame's questions pay neither preprocessing nor the vision encoder (both 0), and
+  // their prefill is that of the question alone.
   double preprocess_ms = 0, vision_ms = 0, prefill_ms = 0, decode_ms = 0, total_ms = 0;
   int64_t image_tokens = 0, prompt_tokens = 0, generated_tokens = 0;
   int64_t forward_passes = 0;  // decoder invocations after the prefill
   int64_t sparse_heads = 0;    // passes (the prefill included) whose lm_head ran on allowed rows only
+  bool frame_reused = false;   // answered from an EncodedFrame that an earlier question used
 };
 
 struct Result {
@@ -80,6 +92,23 @@ struct Result {
   std::vector<int> requested_joints;
 };
 
+// A frame encoded once for several questions: focal unification, crop, preprocessing, the
+// vision encoder, and the prompt up to the end of the image tokens in the decoder's KV cache.
+// Made by Session::encode_frame and valid with that Session only.
+class EncodedFrame {
+ public:
+  ~EncodedFrame();
+  const InputGeometry& geometry() const;
+  int64_t image_tokens() const;
+
+  struct State;
+
+ private:
+  friend class Session;
+  explicit EncodedFrame(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
 class Session {
  public:
   // Throws taihri::Error for a missing, corrupt or unsupported model file.
@@ -87,8 +116,16 @@ class Session {
   ~Session();
 
   // Throws taihri::Error for bad input (image, intrinsics, unknown joint, empty prompt, a prompt
-  // longer than the context).
+  // longer than the context). The same as ask(*encode_frame(request), request.question()).
   Result run(const Request& request);
+
+  // Encodes the frame of `request` (its image, intrinsics, and options.crop, min_pixels and
+  // max_pixels); its instruction and joints are not read.
+  std::shared_ptr<EncodedFrame> encode_frame(const Request& request);
+  // Answers one question about the frame, continuing from its prefix in the KV cache (prefilled
+  // again only when another frame ran in between). Each answer is token for token the one run()
+  // gives for the frame and that question.
+  Result ask(EncodedFrame& frame, const Question& question);
 
   // Human-readable summary of the model and the kernel paths in use.
   std::string describe() const;

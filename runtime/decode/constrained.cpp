@@ -17,8 +17,9 @@ double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-// The prompt's positions followed by `extra` text tokens (one position each, on all three axes).
-RopeIndex extended_rope(const RopeIndex& prompt, int64_t extra) {
+// The positions of `prompt` (the ids from cache index `first`) followed by `extra` text tokens
+// (one position each, on all three axes).
+RopeIndex extended_rope(const RopeIndex& prompt, int64_t first, int64_t extra) {
   RopeIndex r;
   r.length = prompt.length + extra;
   r.rope_delta = prompt.rope_delta;
@@ -27,7 +28,7 @@ RopeIndex extended_rope(const RopeIndex& prompt, int64_t extra) {
     std::copy_n(prompt.positions.begin() + axis * prompt.length, prompt.length,
                 r.positions.begin() + axis * r.length);
     for (int64_t i = 0; i < extra; ++i) {
-      r.positions[size_t(axis * r.length + prompt.length + i)] = prompt.length + i + prompt.rope_delta;
+      r.positions[size_t(axis * r.length + prompt.length + i)] = first + prompt.length + i + prompt.rope_delta;
     }
   }
   return r;
@@ -40,13 +41,16 @@ RopeIndex extended_rope(const RopeIndex& prompt, int64_t extra) {
 // together.
 std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
                                         std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
-                                        const VisionFeatures& image, const RopeIndex& prompt_rope,
+                                        const VisionFeatures* image, const RopeIndex& uncached_rope,
                                         const ConstrainedOptions& options, ConstrainedStats& stats) {
+  const int64_t cached = text.cache_len();
+  if (cached >= int64_t(prompt.size())) throw Error("the cache already holds the whole prompt");
+  const std::span<const int64_t> uncached = prompt.subspan(size_t(cached));
   grammar::GrammarState state(std::move(grammar), options.request);
   const float penalty = options.repetition_penalty;
   std::unordered_set<int64_t> seen(prompt.begin(), prompt.end());
   std::vector<int64_t> out;
-  const int64_t delta = prompt_rope.rope_delta;
+  const int64_t delta = uncached_rope.rope_delta;
   // Runs tokens through the decoder; the logits of the last one are then those of `allowed`
   // (index i holds allowed.ids[i]), or the whole vocabulary.
   std::span<const float> logits;
@@ -100,15 +104,15 @@ std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const
     const grammar::Allowed allowed = state.allowed();
     if (!prefilled) {
       if (pending.empty()) {
-        pass(prompt, &image, prompt_rope, allowed);
+        pass(uncached, image, uncached_rope, allowed);
       } else if (options.jump_forward) {
         // The prompt and the tokens forced before the first choice in one pass.
-        std::vector<int64_t> first(prompt.begin(), prompt.end());
+        std::vector<int64_t> first(uncached.begin(), uncached.end());
         first.insert(first.end(), pending.begin(), pending.end());
-        pass(first, &image, extended_rope(prompt_rope, int64_t(pending.size())), allowed);
+        pass(first, image, extended_rope(uncached_rope, cached, int64_t(pending.size())), allowed);
       } else {
         next_forced[0] = int32_t(pending[0]);
-        pass(prompt, &image, prompt_rope, {next_forced, false});
+        pass(uncached, image, uncached_rope, {next_forced, false});
         feed_one_by_one(allowed);
       }
       pending.clear();

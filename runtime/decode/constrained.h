@@ -33,13 +33,16 @@ struct ConstrainedStats {
   int64_t sparse_heads = 0;    // passes (the prefill included) whose lm_head ran on allowed rows only
 };
 
-// Runs the prompt (with `image` at its image pads, positions `prompt_rope`) through `text` as the
-// first pass and decodes the answer; returns the generated ids, the end token included.
-// `bin_value` is grammar::bin_values(*grammar). The session's cache holds the prompt and the
-// answer afterwards. Throws taihri::Error as GrammarState does (e.g. a budget too small).
+// Runs the prompt through `text` as the first pass and decodes the answer; returns the generated
+// ids, the end token included. The session's cache may already hold the prompt's first
+// text.cache_len() ids (a frame's prefix, for several questions): the first pass runs the rest,
+// with `image` at its image pads (null when there are none) and positions `uncached_rope`; the
+// repetition penalty still sees the whole prompt. `bin_value` is grammar::bin_values(*grammar).
+// The session's cache holds the prompt and the answer afterwards. Throws taihri::Error as
+// GrammarState does (e.g. a budget too small).
 std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
                                         std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
-                                        const VisionFeatures& image, const RopeIndex& prompt_rope,
+                                        const VisionFeatures* image, const RopeIndex& uncached_rope,
                                         const ConstrainedOptions& options, ConstrainedStats& stats);
 
 }  // namespace taihri

@@ -132,4 +132,16 @@ void mrope_cos_sin(std::span<const int64_t> positions, int64_t length, int64_t h
   }
 }
 
+RopeIndex rope_tail(const RopeIndex& rope, int64_t from) {
+  if (from < 0 || from > rope.length) throw Error("rope_tail: index " + std::to_string(from) + " is outside the positions");
+  RopeIndex tail;
+  tail.length = rope.length - from;
+  tail.rope_delta = rope.rope_delta;
+  for (int axis = 0; axis < 3; ++axis) {
+    const auto row = rope.positions.begin() + axis * rope.length;
+    tail.positions.insert(tail.positions.end(), row + from, row + rope.length);
+  }
+  return tail;
+}
+
 }  // namespace taihri

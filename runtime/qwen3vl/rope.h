@@ -45,6 +45,9 @@ struct RopeIndex {
 RopeIndex get_rope_index(std::span<const int64_t> ids, std::span<const PatchGrid> image_grids,
                          int64_t merge, int64_t image_token_id);
 
+// The positions of the tokens from index `from` on (a prompt's tail after a cached prefix).
+RopeIndex rope_tail(const RopeIndex& rope, int64_t from);
+
 // Qwen3VLTextRotaryEmbedding with apply_interleaved_mrope: cos/sin[length, head_dim] of
 // emb = cat(freqs, freqs), where frequency j takes its position from axis H when j % 3 == 1 and
 // j < 3 * mrope_section[1], from W when j % 3 == 2 and j < 3 * mrope_section[2], else from T.

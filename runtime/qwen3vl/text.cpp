@@ -167,8 +167,8 @@ std::span<const float> TextSession::run(std::span<const int64_t> ids, const Visi
   if (rope.length != n || int64_t(rope.positions.size()) != 3 * n) {
     throw Error("prefill positions do not cover the " + std::to_string(n) + " tokens");
   }
-  if (want.rows < 1 || want.rows > n) {
-    throw Error("prefill logit_rows must be within 1.." + std::to_string(n));
+  if (want.rows < 0 || want.rows > n) {
+    throw Error("prefill logit_rows must be within 0.." + std::to_string(n));
   }
   if (!want.only_ids.empty() && want.rows != 1) {
     throw Error("sparse logits are for the last token only");
@@ -342,6 +342,7 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
     }
   }
   cache_len_ += n;
+  if (want.rows == 0 && !trace) return {};
   // Final norm, then lm_head over the rows (or only the ids) whose logits are wanted.
   const int64_t first = trace ? 0 : n - want.rows;
   kernels::rmsnorm(hidden + first * d, final_norm_, normed + first * d, n - first, d, eps);

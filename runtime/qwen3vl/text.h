@@ -52,8 +52,9 @@ class TextSession {
   // Returns [vocab] logits in the session's buffer, valid until the next pass.
   std::span<const float> decode_step(int64_t id);
 
-  // Which logits a pass computes: every vocabulary row of the last `rows` ids, or, when `only_ids`
-  // is not empty, just those ids of the last one (a sparse lm_head: only the weight rows that hold
+  // Which logits a pass computes: every vocabulary row of the last `rows` ids (none with 0: a
+  // prefix kept in the cache for later passes), or, when `only_ids` is not empty, just those ids
+  // of the last one (a sparse lm_head: only the weight rows that hold
   // them are read; each value is bit for bit the dense one).
   struct LogitRequest {
     int64_t rows = 1;

@@ -18,10 +18,12 @@ Json point_json(const std::array<double, 3>& p) { return Json::array({p[0], p[1]
 
 }  // namespace
 
-std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,
-                           const ResultJsonOptions& options) {
+namespace {
+
+Json result_json(const KeypointResult& result, const InputGeometry& geometry, const ResultJsonOptions& options) {
   Json out = Json::object();
   if (!options.image.empty()) out["image"] = options.image;
+  if (options.question >= 0) out["question"] = options.question;
   out["raw_text"] = result.raw_text;
   out["bbox"] = result.box ? Json::array({result.box->x0, result.box->y0, result.box->x1,
                                           result.box->y1})
@@ -81,14 +83,27 @@ std::string result_to_json(const KeypointResult& result, const InputGeometry& ge
   Json timings = Json::object();
   for (const auto& [stage, ms] : options.timings_ms) timings[stage] = ms;
   out["timings_ms"] = std::move(timings);
+  return out;
+}
+
+std::string dump(const Json& out, const ResultJsonOptions& options) {
   return out.dump(options.indent, ' ', false, Json::error_handler_t::replace);
+}
+
+}  // namespace
+
+std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,
+                           const ResultJsonOptions& options) {
+  return dump(result_json(result, geometry, options), options);
 }
 
 std::string result_to_json(const Result& result, ResultJsonOptions options) {
   const Timings& t = result.timings;
   options.timings_ms = {{"preprocess", t.preprocess_ms}, {"vision", t.vision_ms}, {"prefill", t.prefill_ms},
                         {"decode", t.decode_ms},         {"total", t.total_ms}};
-  return result_to_json(result.keypoints, result.geometry, options);
+  Json out = result_json(result.keypoints, result.geometry, options);
+  if (options.question >= 0) out["frame_reused"] = t.frame_reused;
+  return dump(out, options);
 }
 
 }  // namespace taihri

@@ -79,10 +79,15 @@ struct Session::Impl {
   std::unique_ptr<kernels::ThreadPool> pool;
   std::mutex mutex;
   double load_ms = 0;
+  uint64_t frames_encoded = 0;
+  uint64_t cached_frame = 0;  // the serial of the frame whose prefix the decoder's cache holds
 
   explicit Impl(ModelFile f) : file(std::move(f)) {}
 
-  Result run(const Request& request);
+  std::vector<tok::ChatMessage> chat(int64_t image_tokens, const std::string& prompt_text) const;
+  void prefill_prefix(EncodedFrame::State& frame);
+  EncodedFrame::State encode_frame(const Request& request);
+  Result ask(EncodedFrame::State& frame, const Question& question);
 };
 
 Session::Session(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -133,18 +138,68 @@ std::string Session::describe() const {
   return s.str();
 }
 
+// The frame's part of every question's prompt: the ids up to the end of its image tokens, their
+// positions, and the vision features at its image pads.
+struct EncodedFrame::State {
+  const Session::Impl* owner = nullptr;
+  uint64_t serial = 0;  // which frame the decoder's cache holds (Impl::cached_frame)
+  InputGeometry geometry;
+  PatchGrid grid;
+  VisionFeatures features;
+  std::vector<int64_t> prefix;
+  double preprocess_ms = 0, vision_ms = 0, prefix_prefill_ms = 0;
+  int64_t questions = 0;
+};
+
+EncodedFrame::EncodedFrame(std::unique_ptr<State> state) : state_(std::move(state)) {}
+EncodedFrame::~EncodedFrame() = default;
+const InputGeometry& EncodedFrame::geometry() const { return state_->geometry; }
+int64_t EncodedFrame::image_tokens() const { return state_->features.tokens; }
+
 Result Session::run(const Request& request) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
-  return impl_->run(request);
+  EncodedFrame::State frame = impl_->encode_frame(request);
+  return impl_->ask(frame, request.question());
 }
 
-Result Session::Impl::run(const Request& request) {
+std::shared_ptr<EncodedFrame> Session::encode_frame(const Request& request) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return std::shared_ptr<EncodedFrame>(
+      new EncodedFrame(std::make_unique<EncodedFrame::State>(impl_->encode_frame(request))));
+}
+
+Result Session::ask(EncodedFrame& frame, const Question& question) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (frame.state_->owner != impl_.get()) throw Error("the frame was encoded by another session");
+  return impl_->ask(*frame.state_, question);
+}
+
+std::vector<tok::ChatMessage> Session::Impl::chat(int64_t image_tokens, const std::string& prompt_text) const {
+  // spec/taihri.md §3: system prompt, one user turn with the image then the text.
+  const ModelConfig& config = file.config();
+  std::vector<tok::ChatMessage> messages;
+  if (!config.task.system_prompt.empty()) {
+    messages.push_back({tok::ChatRole::System, {tok::ChatItem::Text(config.task.system_prompt)}});
+  }
+  messages.push_back({tok::ChatRole::User,
+                      {tok::ChatItem::Image(int32_t(image_tokens)), tok::ChatItem::Text(prompt_text)}});
+  return messages;
+}
+
+void Session::Impl::prefill_prefix(EncodedFrame::State& frame) {
+  const auto start = Clock::now();
+  text->truncate(0);
+  const RopeIndex rope = get_rope_index(frame.prefix, std::span(&frame.grid, 1), file.config().vision.spatial_merge_size,
+                                        file.config().tokens.image_token_id);
+  text->run(frame.prefix, &frame.features, rope, TextSession::LogitRequest{0, {}});
+  cached_frame = frame.serial;
+  frame.prefix_prefill_ms = ms_since(start);
+}
+
+EncodedFrame::State Session::Impl::encode_frame(const Request& request) {
   auto start = Clock::now();
   const ModelConfig& config = file.config();
   const RequestOptions& options = request.options;
-  Result result;
-
-  // The request: image, intrinsics, which joints, which prompt.
   const ImageView& view = request.image;
   if (!view.data) throw Error("the request has no image");
   if (view.width <= 0 || view.height <= 0) throw Error("the image has no pixels");
@@ -153,53 +208,70 @@ Result Session::Impl::run(const Request& request) {
   if (stride < row_bytes) throw Error("the image stride is smaller than a row of pixels");
   validate_intrinsics(request.intrinsics);
   if (options.crop < 0) throw Error("the crop size must not be negative");
+
+  EncodedFrame::State frame;
+  frame.owner = this;
+  frame.serial = ++frames_encoded;
+  // spec/taihri.md §2: focal unification, crop, then Qwen3-VL preprocessing with TAIHRI's limits.
+  RgbImage rgb = to_rgb8(PixelBuffer{view.data, view.width, view.height, stride, pixel_format(view.layout)});
+  ModelInput input = unify_focal_and_crop(rgb, request.intrinsics, geometry_options(config.task, options.crop));
+  frame.geometry = input.geometry;
+  int64_t min_pixels = options.min_pixels ? options.min_pixels : config.task.task_min_pixels;
+  int64_t max_pixels = options.max_pixels ? options.max_pixels : config.task.task_max_pixels;
+  PreprocessConfig pre = with_pixel_limits(config.preprocess, min_pixels, max_pixels);
+  PixelValues pixels = preprocess_image(input.image, pre);
+  frame.preprocess_ms = ms_since(start);
+
+  auto t_vision = Clock::now();
+  frame.grid = PatchGrid{pixels.grid_t, pixels.grid_h, pixels.grid_w};
+  frame.features = vision->encode(pixels.data.data(), pixels.num_patches, std::span(&frame.grid, 1));
+  frame.vision_ms = ms_since(t_vision);
+
+  // Every question's prompt starts with the same ids up to the image's end: build one with an
+  // empty question and keep them.
+  const tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, chat(frame.features.tokens, ""));
+  const auto end = std::find(prompt.ids.begin(), prompt.ids.end(), int32_t(config.tokens.vision_end_token_id));
+  if (end == prompt.ids.end()) throw Error("the chat prompt has no end-of-image token");
+  frame.prefix.assign(prompt.ids.begin(), end + 1);
+  prefill_prefix(frame);
+  return frame;
+}
+
+Result Session::Impl::ask(EncodedFrame::State& frame, const Question& question) {
+  auto start = Clock::now();
+  const ModelConfig& config = file.config();
+  const RequestOptions& options = question.options;
+  Result result;
+  result.geometry = frame.geometry;
   if (options.max_new_tokens < 0) throw Error("max_new_tokens must not be negative");
-  if (!request.instruction.empty() && !request.joints.empty()) {
+  if (!question.instruction.empty() && !question.joints.empty()) {
     throw Error("give either an instruction or a joint list, not both");
   }
   std::vector<int> joints;
   std::string prompt_text;
-  if (!request.joints.empty()) {
-    for (const auto& name : request.joints) joints.push_back(joint_index(name));
+  if (!question.joints.empty()) {
+    for (const auto& name : question.joints) joints.push_back(joint_index(name));
     std::vector<int> sorted = joints;
     std::sort(sorted.begin(), sorted.end());
     if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) throw Error("a joint is requested twice");
     prompt_text = keypoint_prompt(joints);
   } else {
-    std::string trimmed = request.instruction;
+    std::string trimmed = question.instruction;
     trimmed.erase(0, trimmed.find_first_not_of(" \t\r\n"));
     if (trimmed.empty()) throw Error("the instruction is empty");
-    prompt_text = request.instruction;
-    if (auto listed = joints_from_prompt(request.instruction)) joints = *listed;
+    prompt_text = question.instruction;
+    if (auto listed = joints_from_prompt(question.instruction)) joints = *listed;
   }
   result.requested_joints = joints;
 
-  // spec/taihri.md §2: focal unification, crop, then Qwen3-VL preprocessing with TAIHRI's limits.
-  RgbImage rgb = to_rgb8(PixelBuffer{view.data, view.width, view.height, stride, pixel_format(view.layout)});
-  ModelInput input = unify_focal_and_crop(rgb, request.intrinsics, geometry_options(config.task, options.crop));
-  result.geometry = input.geometry;
-  int64_t min_pixels = options.min_pixels ? options.min_pixels : config.task.task_min_pixels;
-  int64_t max_pixels = options.max_pixels ? options.max_pixels : config.task.task_max_pixels;
-  PreprocessConfig pre = with_pixel_limits(config.preprocess, min_pixels, max_pixels);
-  PixelValues pixels = preprocess_image(input.image, pre);
-  result.timings.preprocess_ms = ms_since(start);
-
-  auto t_vision = Clock::now();
-  PatchGrid grid{pixels.grid_t, pixels.grid_h, pixels.grid_w};
-  VisionFeatures features = vision->encode(pixels.data.data(), pixels.num_patches, std::span(&grid, 1));
-  result.timings.vision_ms = ms_since(t_vision);
-  result.timings.image_tokens = features.tokens;
-
-  // spec/taihri.md §3: system prompt, one user turn with the image then the text.
-  std::vector<tok::ChatMessage> messages;
-  if (!config.task.system_prompt.empty()) {
-    messages.push_back({tok::ChatRole::System, {tok::ChatItem::Text(config.task.system_prompt)}});
-  }
-  messages.push_back({tok::ChatRole::User,
-                      {tok::ChatItem::Image(int32_t(features.tokens)), tok::ChatItem::Text(prompt_text)}});
-  tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, messages);
+  const tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, chat(frame.features.tokens, prompt_text));
   std::vector<int64_t> ids(prompt.ids.begin(), prompt.ids.end());
+  const int64_t cached = int64_t(frame.prefix.size());
+  if (int64_t(ids.size()) <= cached || !std::equal(frame.prefix.begin(), frame.prefix.end(), ids.begin())) {
+    throw Error("internal error: the question's prompt does not continue the frame's prefix");
+  }
   result.timings.prompt_tokens = int64_t(ids.size());
+  result.timings.image_tokens = frame.features.tokens;
   int64_t max_new = options.max_new_tokens ? options.max_new_tokens : config.generation.max_new_tokens;
   if (int64_t(ids.size()) + max_new > config.text.max_position_embeddings) {
     throw Error("the prompt (" + std::to_string(ids.size()) + " tokens) plus " + std::to_string(max_new) +
@@ -208,12 +280,32 @@ Result Session::Impl::run(const Request& request) {
   float penalty = float(options.repetition_penalty < 0 ? config.generation.repetition_penalty : options.repetition_penalty);
   if (!(penalty > 0) || !std::isfinite(penalty)) throw Error("the repetition penalty must be positive");
 
-  text->truncate(0);
+  // The frame's first question reports its preprocessing, vision and prefix prefill; later ones
+  // start from the cached prefix (prefilled again if another frame ran in between).
+  result.timings.frame_reused = frame.questions++ > 0;
+  double prefix_ms = 0;
+  double frame_ms = 0;  // spent in encode_frame on this question's behalf
+  if (result.timings.frame_reused) {
+    if (cached_frame != frame.serial) {
+      prefill_prefix(frame);
+      prefix_ms = frame.prefix_prefill_ms;
+    }
+  } else {
+    result.timings.preprocess_ms = frame.preprocess_ms;
+    result.timings.vision_ms = frame.vision_ms;
+    prefix_ms = frame.prefix_prefill_ms;
+    frame_ms = frame.preprocess_ms + frame.vision_ms + frame.prefix_prefill_ms;
+  }
+  text->truncate(cached);
   text->reserve(int64_t(ids.size()) + max_new);
-  RopeIndex rope = get_rope_index(ids, std::span(&grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id);
+  const RopeIndex rope = rope_tail(
+      get_rope_index(ids, std::span(&frame.grid, 1), config.vision.spatial_merge_size, config.tokens.image_token_id),
+      cached);
+  const std::span<const int64_t> uncached = std::span<const int64_t>(ids).subspan(size_t(cached));
   std::vector<int64_t> generated;
   if (options.constrained) {
-    // The prefill is the first pass of the constrained decoder (its logits can be sparse too).
+    // The question's prefill is the first pass of the constrained decoder (its logits can be
+    // sparse too).
     ConstrainedOptions c;
     c.request.joints = joints;
     c.request.any_order = options.any_order;
@@ -227,15 +319,15 @@ Result Session::Impl::run(const Request& request) {
     c.jump_forward = options.jump_forward;
     c.sparse_logits = options.sparse_logits;
     ConstrainedStats stats;
-    generated = decode_constrained(*text, grammar, bin_value, ids, features, rope, c, stats);
-    result.timings.prefill_ms = stats.prefill_ms;
+    generated = decode_constrained(*text, grammar, bin_value, ids, nullptr, rope, c, stats);
+    result.timings.prefill_ms = prefix_ms + stats.prefill_ms;
     result.timings.decode_ms = stats.decode_ms;
     result.timings.forward_passes = stats.forward_passes;
     result.timings.sparse_heads = stats.sparse_heads;
   } else {
     auto t_prefill = Clock::now();
-    std::vector<float> logits = text->prefill(ids, &features, rope);
-    result.timings.prefill_ms = ms_since(t_prefill);
+    std::vector<float> logits = text->prefill(uncached, nullptr, rope);
+    result.timings.prefill_ms = prefix_ms + ms_since(t_prefill);
     auto t_decode = Clock::now();
     GenerateOptions g;
     g.max_new_tokens = max_new;
@@ -250,7 +342,7 @@ Result Session::Impl::run(const Request& request) {
   std::vector<int32_t> out_ids(generated.begin(), generated.end());
   std::string raw = tokenizer->decode(out_ids, false);
   result.keypoints = decode_text(raw, result.geometry, interaction_volume(config.task), joints);
-  result.timings.total_ms = ms_since(start);
+  result.timings.total_ms = frame_ms + ms_since(start);
   return result;
 }
 

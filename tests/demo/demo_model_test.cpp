@@ -210,6 +210,31 @@ std::vector<char> slurp(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+// The body-part questions of the evaluation, asked of one encoded frame each, answer token for
+// token as separate runs do, and only the first question of a frame runs the vision encoder.
+TEST(DemoModel, QuestionsOnOneFrameAnswerAsSeparateRuns) {
+  const std::vector<LabelledImage> all = read_labels();
+  auto session = Session::open(kConverted + "/taihri-demo-q8.taihri");
+  for (size_t n = 0; n < std::min<size_t>(8, all.size()); ++n) {
+    cv::Mat rgb = read_rgb(all[n].file);
+    Request request;
+    request.image = {rgb.data, rgb.cols, rgb.rows, rgb.step[0], ImageLayout::kRgb8};
+    request.intrinsics = all[n].intrinsics;
+    const std::shared_ptr<EncodedFrame> frame = session->encode_frame(request);
+    bool first = true;
+    for (const auto& set : body_part_sets()) {
+      Question question;
+      for (int j : set.joints) question.joints.emplace_back(kJointNames[size_t(j)]);
+      const Result reused = session->ask(*frame, question);
+      request.joints = question.joints;
+      const Result separate = session->run(request);
+      EXPECT_EQ(reused.keypoints.raw_text, separate.keypoints.raw_text) << all[n].file << ", " << set.name;
+      EXPECT_EQ(reused.timings.frame_reused, !first);
+      first = false;
+    }
+  }
+}
+
 // The README's model is what `taihri convert` makes of the shipped checkpoint today.
 TEST(DemoModel, ShippedFileIsTheConversionOfTheShippedCheckpoint) {
   EXPECT_TRUE(slurp(kDemo + "/taihri-demo-q8.taihri") == slurp(kConverted + "/taihri-demo-q8.taihri"))

@@ -16,21 +16,10 @@
 #include "taihri/session.h"
 #include "tokenizer/tokenizer.h"
 #include "weights_tools/make_random.h"
+#include "tiny_sessions.h"
 
 namespace taihri {
 namespace {
-
-const std::string kImage = std::string(TAIHRI_SHARED_DIR) + "/fixtures/qwen3vl-tiny/image.png";
-
-Session& stock_session() {
-  static std::unique_ptr<Session> s = Session::open(TAIHRI_TINY_MODEL);
-  return *s;
-}
-
-Session& taihri_vocab_session() {
-  static std::unique_ptr<Session> s = Session::open(TAIHRI_TINY_TAIHRI_MODEL);
-  return *s;
-}
 
 // A Rex-Omni-style vocabulary: the stock tokenizer with its last 1,000 ordinary ids (150643 ..
 // 151642) respelled as the bins <0> .. <999>, added tokens so text encodes to them; merges that
@@ -85,22 +74,6 @@ std::string rex_style_model() {
 Session& rex_vocab_session() {
   static std::unique_ptr<Session> s = Session::open(rex_style_model());
   return *s;
-}
-
-const RgbImage& image() {
-  static RgbImage img = from_cv_mat(cv::imread(kImage, cv::IMREAD_UNCHANGED));
-  return img;
-}
-
-// A small request: the fixture image at f = 500 becomes 640×448 after focal unification, and
-// the pixel limit keeps the vision encoder cheap.
-Request small_request() {
-  Request r;
-  r.image = {image().pixels.data(), image().width, image().height, image().stride, ImageLayout::kRgb8};
-  r.intrinsics = {500, 500, 160, 112};
-  r.options.max_pixels = 100000;
-  r.options.max_new_tokens = 200;
-  return r;
 }
 
 void expect_complete(const Result& r, const std::vector<std::string>& joints) {
