@@ -74,18 +74,74 @@ taihri::ImageSize camera_model_input(int w, int h, const taihri::Intrinsics& k, 
   return taihri::model_input_size(g.crop.width, g.crop.height, pre);
 }
 
-// Whole requests on a random image whose focal unification keeps its size (fx = the unified
-// focal): per joint count and decoder mode, the passes after the prefill and the times.
-nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::KvCache kv_cache,
-                                     taihri::ImageSize size, double focal) {
+// A random RGB frame whose focal unification keeps its size (fx = the unified focal), for the
+// whole-request benchmarks.
+struct RandomFrame {
+  std::vector<uint8_t> rgb;
+  taihri::Request request;
+
+  RandomFrame(taihri::ImageSize size, double focal) : rgb(size_t(size.width) * size_t(size.height) * 3) {
+    std::mt19937 rng(2);
+    std::uniform_int_distribution<int> byte(0, 255);
+    for (uint8_t& v : rgb) v = uint8_t(byte(rng));
+    request.image = {rgb.data(), int(size.width), int(size.height), 0, taihri::ImageLayout::kRgb8};
+    request.intrinsics = {focal, focal, size.width / 2.0, size.height / 2.0};
+    request.options.box = taihri::BoxMode::kOff;
+  }
+};
+
+std::unique_ptr<taihri::Session> open_session(const std::string& model, int threads, taihri::KvCache kv_cache) {
   taihri::SessionOptions options;
   options.threads = threads;
   options.kv_cache = kv_cache;
-  const std::unique_ptr<taihri::Session> session = taihri::Session::open(model, options);
-  std::mt19937 rng(2);
-  std::uniform_int_distribution<int> byte(0, 255);
-  std::vector<uint8_t> rgb(size_t(size.width) * size_t(size.height) * 3);
-  for (uint8_t& v : rgb) v = uint8_t(byte(rng));
+  return taihri::Session::open(model, options);
+}
+
+// `count` three-joint questions on one frame: the first pays for the frame (preprocessing, the
+// vision encoder, the prefix prefill), the next continue from its KV cache. Times to the first
+// answer token (ttft) and to the whole answer, for the first and the mean of the next.
+nlohmann::ordered_json bench_questions(const std::string& model, int threads, taihri::KvCache kv_cache,
+                                       taihri::ImageSize size, double focal, int count) {
+  const std::unique_ptr<taihri::Session> session = open_session(model, threads, kv_cache);
+  RandomFrame frame(size, focal);
+  const std::vector<std::vector<std::string>> joint_sets = {
+      {"right_shoulder", "right_elbow", "right_wrist"}, {"left_shoulder", "left_elbow", "left_wrist"},
+      {"left_hip", "left_knee", "left_ankle"},           {"right_hip", "right_knee", "right_ankle"}};
+  // A warm-up request grows the buffers, as a long-running session's first request does.
+  frame.request.joints = joint_sets[0];
+  session->run(frame.request);
+  const std::shared_ptr<taihri::EncodedFrame> encoded = session->encode_frame(frame.request);
+  double first_ttft = 0, first_total = 0, next_ttft = 0, next_total = 0;
+  for (int i = 0; i < count; ++i) {
+    taihri::Question q;
+    q.joints = joint_sets[size_t(i) % joint_sets.size()];
+    q.options = frame.request.options;
+    const taihri::Timings t = session->ask(*encoded, q).timings;
+    const double ttft = t.preprocess_ms + t.vision_ms + t.prefill_ms;
+    (i == 0 ? first_ttft : next_ttft) += ttft;
+    (i == 0 ? first_total : next_total) += t.total_ms;
+  }
+  next_ttft /= count - 1;
+  next_total /= count - 1;
+  std::fprintf(stderr, "questions on one frame: first %.1f ms (first token %.1f ms), next %.1f ms (first token %.1f ms, "
+               "%.1f%% of the first question)\n", first_total, first_ttft, next_total, next_ttft,
+               100 * next_ttft / first_total);
+  nlohmann::ordered_json row;
+  row["questions"] = count;
+  row["first_question_ttft_ms"] = first_ttft;
+  row["next_question_ttft_ms"] = next_ttft;
+  row["first_question_ms"] = first_total;
+  row["next_question_ms"] = next_total;
+  row["next_ttft_share_of_first_question"] = next_ttft / first_total;
+  return row;
+}
+
+// Whole requests on a random image: per joint count and decoder mode, the passes after the
+// prefill and the times.
+nlohmann::ordered_json bench_answers(const std::string& model, int threads, taihri::KvCache kv_cache,
+                                     taihri::ImageSize size, double focal) {
+  const std::unique_ptr<taihri::Session> session = open_session(model, threads, kv_cache);
+  RandomFrame frame(size, focal);
   struct Mode {
     const char* name;
     bool constrained, jump_forward, sparse_logits;
@@ -104,11 +160,8 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
   for (const auto& joints : answers) {
     int64_t answer_tokens = 0;
     for (const Mode& m : modes) {
-      taihri::Request r;
-      r.image = {rgb.data(), int(size.width), int(size.height), 0, taihri::ImageLayout::kRgb8};
-      r.intrinsics = {focal, focal, size.width / 2.0, size.height / 2.0};
+      taihri::Request r = frame.request;
       r.joints = joints;
-      r.options.box = taihri::BoxMode::kOff;
       r.options.constrained = m.constrained;
       r.options.jump_forward = m.jump_forward;
       r.options.sparse_logits = m.sparse_logits;
@@ -142,15 +195,18 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
 int run_bench(const std::vector<std::string>& args) {
   taihri::app::Flags flags(
       args, {"model", "image-size", "camera", "fx", "camera-info", "prompt-tokens", "gen-tokens", "threads", "json",
-             "kv-cache"},
+             "kv-cache", "questions"},
       {"help", "answers"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr,
                  "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F | --camera-info FILE]\n"
-                 "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers]\n"
+                 "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers] [--questions N]\n"
                  "                    [--kv-cache f32|f16] [--json out.json]\n"
                  "  --camera-info FILE  a calibration file with the camera's size (JSON, OpenCV or ROS YAML):\n"
-                 "                      the frame --camera WxH --fx F would give, with its own fy, cx, cy\n");
+                 "                      the frame --camera WxH --fx F would give, with its own fy, cx, cy\n"
+                 "  --answers           whole requests on a random frame (448x448 or --image-size) per decoder mode\n"
+                 "  --questions N       N (2..64) questions on one encoded frame: first_question_ttft_ms,\n"
+                 "                      next_question_ttft_ms, first_question_ms, next_question_ms\n");
     return flags.has("help") ? 0 : 2;
   }
   if (flags.get("camera").has_value() != flags.get("fx").has_value()) {
@@ -165,6 +221,8 @@ int run_bench(const std::vector<std::string>& args) {
   if (prompt_tokens < 1 || prompt_tokens > 32768) throw taihri::Error("--prompt-tokens must be 1..32768");
   if (gen_tokens < 1 || gen_tokens > 4096) throw taihri::Error("--gen-tokens must be 1..4096");
   if (threads < 0 || threads > 256) throw taihri::Error("--threads must be 0..256");
+  const long long questions = flags.get_int("questions", 0);
+  if (flags.has("questions") && (questions < 2 || questions > 64)) throw taihri::Error("--questions must be 2..64");
 
   const Clock::time_point load_start = Clock::now();
   const taihri::ModelFile file = taihri::ModelFile::open(flags.require("model"));
@@ -298,6 +356,11 @@ int run_bench(const std::vector<std::string>& args) {
     report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),
                                       input_size.value_or(taihri::ImageSize{448, 448}),
                                       config.task.unified_focal);
+  }
+  if (questions) {
+    report["questions"] = bench_questions(file.path(), int(threads), text.kv_cache_type(),
+                                          input_size.value_or(taihri::ImageSize{448, 448}),
+                                          config.task.unified_focal, int(questions));
   }
   const std::string text_report = report.dump(2);
   std::printf("%s\n", text_report.c_str());

@@ -425,6 +425,18 @@ TEST(TaihriBench, ReportsEveryFigureAndRefusesBadFlags) {
       << slurp(dir / "log.txt");
   EXPECT_EQ(nlohmann::json::parse(slurp(frame_json))["image_tokens"],
             nlohmann::json::parse(slurp(file_json))["image_tokens"]);
+  // Questions on one frame: the next ones skip the frame, so they reach their first token sooner.
+  const std::string questions_json = (dir / "questions.json").string();
+  ASSERT_EQ(bench(std::string("--model ") + TAIHRI_TINY_TAIHRI_MODEL + " --image-size 64x64 --questions 3 " +
+                      short_run + questions_json,
+                  dir / "log.txt"),
+            0)
+      << slurp(dir / "log.txt");
+  const nlohmann::json q = nlohmann::json::parse(slurp(questions_json))["questions"];
+  for (const char* key : {"first_question_ttft_ms", "next_question_ttft_ms", "first_question_ms", "next_question_ms"}) {
+    EXPECT_GT(q[key].get<double>(), 0) << key;
+  }
+  EXPECT_LT(q["next_question_ttft_ms"].get<double>(), q["first_question_ttft_ms"].get<double>());
   const std::string sizeless = (dir / "sizeless.json").string();
   std::ofstream(sizeless) << R"({"fx": 300, "cx": 80, "cy": 60})";
 
@@ -432,6 +444,7 @@ TEST(TaihriBench, ReportsEveryFigureAndRefusesBadFlags) {
                                   model + "--image-size 64x", model + "--camera 640x480",
                                   model + "--camera-info " + sizeless, model + "--camera-info /nonexistent.yaml",
                                   model + "--camera-info " + camera_json + " --image-size 64x64",
+                                  model + "--questions 1", model + "--questions 65",
                                   std::string("--model /nonexistent.taihri"), model + "--kv-cache int4"}) {
     EXPECT_NE(bench(args, dir / "err.txt"), 0) << args;
     const std::string err = slurp(dir / "err.txt");
