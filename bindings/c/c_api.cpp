@@ -5,6 +5,7 @@
 #include <memory>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "taihri/error.h"
 #include "taihri/result_json.h"
@@ -18,6 +19,12 @@ struct taihri_session {
 struct taihri_result {
   taihri::Result result;
   std::string json;
+};
+
+struct taihri_frame {
+  std::shared_ptr<taihri::EncodedFrame> frame;
+  const taihri_session* session = nullptr;
+  int questions = 0;
 };
 
 namespace {
@@ -56,6 +63,76 @@ taihri_status invalid(const char* message) {
   return TAIHRI_ERROR_INVALID_ARGUMENT;
 }
 
+// The frame part of a request: the pixels, the intrinsics, and the options that shape the model
+// input (crop).
+taihri::Request frame_request(const taihri_image& image, const taihri_intrinsics& intrinsics,
+                              const taihri_request& request) {
+  taihri::Request r;
+  r.image.data = image.data;
+  r.image.width = image.width;
+  r.image.height = image.height;
+  r.image.stride = image.stride;
+  switch (enum_field(image.layout)) {
+    case TAIHRI_IMAGE_RGB8: r.image.layout = taihri::ImageLayout::kRgb8; break;
+    case TAIHRI_IMAGE_RGBA8: r.image.layout = taihri::ImageLayout::kRgba8; break;
+    case TAIHRI_IMAGE_BGR8: r.image.layout = taihri::ImageLayout::kBgr8; break;
+    case TAIHRI_IMAGE_GRAY8: r.image.layout = taihri::ImageLayout::kGray8; break;
+    default: throw taihri::Error("unknown image layout " + std::to_string(enum_field(image.layout)));
+  }
+  r.intrinsics = {intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy};
+  r.options.crop = request.crop;
+  return r;
+}
+
+// A question and how its answer's JSON is written (task, extrinsics).
+struct Asked {
+  taihri::Question question;
+  taihri::ResultJsonOptions json;
+};
+
+Asked question_of(const taihri_request& request) {
+  Asked asked;
+  taihri::ResultJsonOptions& json = asked.json;
+  json.indent = -1;
+  if (request.task) json.task = &taihri::find_task(request.task);
+  if (request.extrinsics) {
+    taihri::RigidTransform transform;
+    for (int i = 0; i < 16; ++i) transform.m[size_t(i / 4)][size_t(i % 4)] = request.extrinsics[i];
+    taihri::validate_rigid(transform);
+    json.extrinsics = transform;
+  }
+  taihri::Question& q = asked.question;
+  if (request.instruction && request.keypoints) throw taihri::Error("give either an instruction or keypoints");
+  if (request.instruction) q.instruction = request.instruction;
+  const auto request_joints = [&](const std::vector<int>& ids) {
+    for (int id : ids) q.joints.emplace_back(taihri::kJointNames[size_t(id)]);
+  };
+  if (request.keypoints) {
+    request_joints(taihri::parse_joint_list(request.keypoints));
+  } else if (!request.instruction && json.task) {
+    request_joints(json.task->joints);
+  }
+  if (!request.instruction && q.joints.empty()) throw taihri::Error("give an instruction, keypoints or a task");
+  taihri::RequestOptions& o = q.options;
+  switch (enum_field(request.box)) {
+    case TAIHRI_BOX_OPTIONAL: o.box = taihri::BoxMode::kOptional; break;
+    case TAIHRI_BOX_ON: o.box = taihri::BoxMode::kOn; break;
+    case TAIHRI_BOX_OFF: o.box = taihri::BoxMode::kOff; break;
+    default: throw taihri::Error("unknown box mode " + std::to_string(enum_field(request.box)));
+  }
+  o.max_new_tokens = request.max_new_tokens;
+  o.repetition_penalty = request.repetition_penalty;
+  o.crop = request.crop;
+  o.any_order = request.any_order != 0;
+  switch (enum_field(request.bin_decoding)) {
+    case TAIHRI_BINS_MODEL_DEFAULT: o.bin_decoding = taihri::BinDecoding::kModelDefault; break;
+    case TAIHRI_BINS_ARGMAX: o.bin_decoding = taihri::BinDecoding::kArgmax; break;
+    case TAIHRI_BINS_MEDIAN: o.bin_decoding = taihri::BinDecoding::kMedian; break;
+    default: throw taihri::Error("unknown bin decoding " + std::to_string(enum_field(request.bin_decoding)));
+  }
+  return asked;
+}
+
 }  // namespace
 
 extern "C" {
@@ -86,61 +163,49 @@ taihri_status taihri_run(taihri_session* session, const taihri_image* image, con
   if (!session || !image || !intrinsics || !request || !out) return invalid("taihri_run: null argument");
   *out = nullptr;
   return guarded(TAIHRI_ERROR_INVALID_ARGUMENT, [&] {
-    taihri::Request r;
-    r.image.data = image->data;
-    r.image.width = image->width;
-    r.image.height = image->height;
-    r.image.stride = image->stride;
-    switch (enum_field(image->layout)) {
-      case TAIHRI_IMAGE_RGB8: r.image.layout = taihri::ImageLayout::kRgb8; break;
-      case TAIHRI_IMAGE_RGBA8: r.image.layout = taihri::ImageLayout::kRgba8; break;
-      case TAIHRI_IMAGE_BGR8: r.image.layout = taihri::ImageLayout::kBgr8; break;
-      case TAIHRI_IMAGE_GRAY8: r.image.layout = taihri::ImageLayout::kGray8; break;
-      default: throw taihri::Error("unknown image layout " + std::to_string(enum_field(image->layout)));
-    }
-    r.intrinsics = {intrinsics->fx, intrinsics->fy, intrinsics->cx, intrinsics->cy};
-    taihri::ResultJsonOptions json;
-    json.indent = -1;
-    if (request->task) json.task = &taihri::find_task(request->task);
-    if (request->extrinsics) {
-      taihri::RigidTransform transform;
-      for (int i = 0; i < 16; ++i) transform.m[size_t(i / 4)][size_t(i % 4)] = request->extrinsics[i];
-      taihri::validate_rigid(transform);
-      json.extrinsics = transform;
-    }
-    if (request->instruction && request->keypoints) throw taihri::Error("give either an instruction or keypoints");
-    if (request->instruction) r.instruction = request->instruction;
-    const auto request_joints = [&](const std::vector<int>& ids) {
-      for (int id : ids) r.joints.emplace_back(taihri::kJointNames[size_t(id)]);
-    };
-    if (request->keypoints) {
-      request_joints(taihri::parse_joint_list(request->keypoints));
-    } else if (!request->instruction && json.task) {
-      request_joints(json.task->joints);
-    }
-    if (!request->instruction && r.joints.empty()) throw taihri::Error("give an instruction, keypoints or a task");
-    switch (enum_field(request->box)) {
-      case TAIHRI_BOX_OPTIONAL: r.options.box = taihri::BoxMode::kOptional; break;
-      case TAIHRI_BOX_ON: r.options.box = taihri::BoxMode::kOn; break;
-      case TAIHRI_BOX_OFF: r.options.box = taihri::BoxMode::kOff; break;
-      default: throw taihri::Error("unknown box mode " + std::to_string(enum_field(request->box)));
-    }
-    r.options.max_new_tokens = request->max_new_tokens;
-    r.options.repetition_penalty = request->repetition_penalty;
-    r.options.crop = request->crop;
-    r.options.any_order = request->any_order != 0;
-    switch (enum_field(request->bin_decoding)) {
-      case TAIHRI_BINS_MODEL_DEFAULT: r.options.bin_decoding = taihri::BinDecoding::kModelDefault; break;
-      case TAIHRI_BINS_ARGMAX: r.options.bin_decoding = taihri::BinDecoding::kArgmax; break;
-      case TAIHRI_BINS_MEDIAN: r.options.bin_decoding = taihri::BinDecoding::kMedian; break;
-      default: throw taihri::Error("unknown bin decoding " + std::to_string(enum_field(request->bin_decoding)));
-    }
+    taihri::Request r = frame_request(*image, *intrinsics, *request);
+    const Asked asked = question_of(*request);
+    r.instruction = asked.question.instruction;
+    r.joints = asked.question.joints;
+    r.options = asked.question.options;
     auto result = std::make_unique<taihri_result>();
     result->result = session->session->run(r);
-    result->json = taihri::result_to_json(result->result, json);
+    result->json = taihri::result_to_json(result->result, asked.json);
     *out = result.release();
   });
 }
+
+taihri_status taihri_encode_frame(taihri_session* session, const taihri_image* image,
+                                  const taihri_intrinsics* intrinsics, const taihri_request* request,
+                                  taihri_frame** out) {
+  if (!session || !image || !intrinsics || !out) return invalid("taihri_encode_frame: null argument");
+  *out = nullptr;
+  return guarded(TAIHRI_ERROR_INVALID_ARGUMENT, [&] {
+    taihri_request defaults;
+    taihri_request_init(&defaults);
+    auto frame = std::make_unique<taihri_frame>();
+    frame->frame = session->session->encode_frame(frame_request(*image, *intrinsics, request ? *request : defaults));
+    frame->session = session;
+    *out = frame.release();
+  });
+}
+
+taihri_status taihri_ask(taihri_session* session, taihri_frame* frame, const taihri_request* request,
+                         taihri_result** out) {
+  if (!session || !frame || !request || !out) return invalid("taihri_ask: null argument");
+  *out = nullptr;
+  if (frame->session != session) return invalid("taihri_ask: the frame was encoded by another session");
+  return guarded(TAIHRI_ERROR_INVALID_ARGUMENT, [&] {
+    Asked asked = question_of(*request);
+    auto result = std::make_unique<taihri_result>();
+    result->result = session->session->ask(*frame->frame, asked.question);
+    asked.json.question = frame->questions++;
+    result->json = taihri::result_to_json(result->result, asked.json);
+    *out = result.release();
+  });
+}
+
+void taihri_frame_free(taihri_frame* frame) { delete frame; }
 
 void taihri_result_free(taihri_result* result) { delete result; }
 

@@ -29,6 +29,7 @@ typedef enum {
 
 typedef struct taihri_session taihri_session;
 typedef struct taihri_result taihri_result;
+typedef struct taihri_frame taihri_frame;
 
 typedef enum { TAIHRI_IMAGE_RGB8 = 0, TAIHRI_IMAGE_RGBA8 = 1, TAIHRI_IMAGE_BGR8 = 2, TAIHRI_IMAGE_GRAY8 = 3 } taihri_image_layout;
 typedef enum { TAIHRI_BOX_OPTIONAL = 0, TAIHRI_BOX_ON = 1, TAIHRI_BOX_OFF = 2 } taihri_box_mode;
@@ -73,6 +74,18 @@ TAIHRI_C_API void taihri_session_close(taihri_session* session);
 TAIHRI_C_API taihri_status taihri_run(taihri_session* session, const taihri_image* image, const taihri_intrinsics* intrinsics,
                          const taihri_request* request, taihri_result** out);
 TAIHRI_C_API void taihri_result_free(taihri_result* result);
+
+/* Several questions on one frame: taihri_encode_frame runs the vision encoder and the prompt up
+ * to the image once (request: its crop; NULL for none), taihri_ask answers one question about it
+ * (the request's instruction, keypoints, task and options; its crop is the frame's), token for
+ * token as taihri_run would. The JSON of an ask adds "question" (0, 1, ... per frame) and
+ * "frame_reused". A frame belongs to the session that encoded it. */
+TAIHRI_C_API taihri_status taihri_encode_frame(taihri_session* session, const taihri_image* image,
+                                               const taihri_intrinsics* intrinsics, const taihri_request* request,
+                                               taihri_frame** out);
+TAIHRI_C_API taihri_status taihri_ask(taihri_session* session, taihri_frame* frame, const taihri_request* request,
+                                      taihri_result** out);
+TAIHRI_C_API void taihri_frame_free(taihri_frame* frame);
 
 /* The result JSON `taihri run --json` writes for the same image and request, on one line and
  * without "image" (docs/json-schema.md); owned by the result. */

@@ -19,7 +19,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["Error", "Session", "load_library"]
+__all__ = ["Error", "Frame", "Session", "load_library"]
 
 
 class Error(Exception):
@@ -88,6 +88,11 @@ def load_library(path=None):
         lib.taihri_result_free.argtypes = [ctypes.c_void_p]
         lib.taihri_result_json.argtypes = [ctypes.c_void_p]
         lib.taihri_result_json.restype = ctypes.c_char_p
+        lib.taihri_encode_frame.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Image), ctypes.POINTER(_Intrinsics),
+                                            ctypes.POINTER(_Request), ctypes.POINTER(ctypes.c_void_p)]
+        lib.taihri_ask.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Request),
+                                   ctypes.POINTER(ctypes.c_void_p)]
+        lib.taihri_frame_free.argtypes = [ctypes.c_void_p]
         _library = lib
         return lib
 
@@ -158,21 +163,14 @@ class Session:
     def __del__(self):
         self.close()
 
-    def run(self, image, fx, cx, cy, fy=None, prompt=None, keypoints=None, task=None, extrinsics=None,
-            colour="rgb", box="optional", max_new_tokens=0, repetition_penalty=None, crop=0,
-            any_order=False, bin_decoding=None):
-        """Keypoints for one image: a dict of the result JSON (docs/json-schema.md).
-
-        image: uint8 numpy array, HxWx3 (`colour` "rgb" or "bgr"), HxWx4 RGBA or HxW grey.
-        fx, fy, cx, cy: pixel intrinsics of that image (fy defaults to fx).
-        prompt (free text) or keypoints (joint names, a list or "a,b,c"); task (hand_shake, hug, ...)
-        requests its joints when neither is given and adds "task" to the answer.
-        extrinsics: the 4x4 camera-to-base transform in metres; adds "keypoints_robot".
-        """
+    def _open(self):
         if not getattr(self, "_handle", None):
             raise Error("the session is closed", 1)
-        image_struct, _keep_alive = _image_struct(image, colour)
-        intrinsics = _Intrinsics(float(fx), float(fx if fy is None else fy), float(cx), float(cy))
+        return self._handle
+
+    def _request(self, prompt=None, keypoints=None, task=None, extrinsics=None, box="optional", max_new_tokens=0,
+                 repetition_penalty=None, crop=0, any_order=False, bin_decoding=None):
+        """A taihri_request and the ctypes objects it points into (kept alive with it)."""
         request = _Request()
         self._lib.taihri_request_init(ctypes.byref(request))
         if prompt is not None and keypoints is not None:
@@ -202,11 +200,73 @@ class Session:
                 raise Error(f"extrinsics must be a 4x4 matrix, not shape {matrix.shape}", 1)
             transform = (ctypes.c_double * 16)(*matrix.ravel())
             request.extrinsics = ctypes.cast(transform, ctypes.POINTER(ctypes.c_double))
+        return request, transform
+
+    def _answer(self, call):
         result = ctypes.c_void_p()
         with self._lock:
-            _check(self._lib, self._lib.taihri_run(self._handle, ctypes.byref(image_struct), ctypes.byref(intrinsics),
-                                                   ctypes.byref(request), ctypes.byref(result)))
+            _check(self._lib, call(ctypes.byref(result)))
         try:
             return json.loads(self._lib.taihri_result_json(result).decode("utf-8"))
         finally:
             self._lib.taihri_result_free(result)
+
+    def run(self, image, fx, cx, cy, fy=None, colour="rgb", **question):
+        """Keypoints for one image: a dict of the result JSON (docs/json-schema.md).
+
+        image: uint8 numpy array, HxWx3 (`colour` "rgb" or "bgr"), HxWx4 RGBA or HxW grey.
+        fx, fy, cx, cy: pixel intrinsics of that image (fy defaults to fx).
+        The question: prompt (free text) or keypoints (joint names, a list or "a,b,c"); task
+        (hand_shake, hug, ...) requests its joints when neither is given and adds "task";
+        extrinsics (the 4x4 camera-to-base transform in metres) adds "keypoints_robot"; box,
+        max_new_tokens, repetition_penalty, crop, any_order, bin_decoding as `taihri run`'s flags.
+        """
+        handle = self._open()
+        image_struct, _pixels = _image_struct(image, colour)
+        intrinsics = _Intrinsics(float(fx), float(fx if fy is None else fy), float(cx), float(cy))
+        request, _transform = self._request(**question)
+        return self._answer(lambda out: self._lib.taihri_run(handle, ctypes.byref(image_struct),
+                                                             ctypes.byref(intrinsics), ctypes.byref(request), out))
+
+    def encode(self, image, fx, cx, cy, fy=None, colour="rgb", crop=0):
+        """Encodes a frame once for several questions (`ask`); the arguments are run()'s."""
+        handle = self._open()
+        image_struct, _pixels = _image_struct(image, colour)
+        intrinsics = _Intrinsics(float(fx), float(fx if fy is None else fy), float(cx), float(cy))
+        request, _ = self._request(crop=crop)
+        frame = ctypes.c_void_p()
+        with self._lock:
+            _check(self._lib, self._lib.taihri_encode_frame(handle, ctypes.byref(image_struct), ctypes.byref(intrinsics),
+                                                            ctypes.byref(request), ctypes.byref(frame)))
+        return Frame(self, frame)
+
+    def ask(self, frame, **question):
+        """One question (run()'s question arguments) about an encoded frame: the answer run()
+        gives for that image and question, with "question" (its index) and "frame_reused"."""
+        handle = self._open()
+        if not isinstance(frame, Frame) or frame._session is not self or not frame._handle:
+            raise Error("ask needs an open Frame that this session encoded", 1)
+        request, _transform = self._request(**question)
+        return self._answer(lambda out: self._lib.taihri_ask(handle, frame._handle, ctypes.byref(request), out))
+
+
+class Frame:
+    """A frame encoded by Session.encode; freed by close() or when collected."""
+
+    def __init__(self, session, handle):
+        self._session = session
+        self._handle = handle
+
+    def close(self):
+        if getattr(self, "_handle", None):
+            self._session._lib.taihri_frame_free(self._handle)
+            self._handle = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        self.close()

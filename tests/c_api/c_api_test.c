@@ -111,6 +111,35 @@ int main(int argc, char** argv) {
   CHECK(taihri_run(session, &image, &k, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
   CHECK(result == NULL);
 
+  /* Two questions on one encoded frame answer as separate runs. */
+  request.task = NULL;
+  request.extrinsics = NULL;
+  const char* lists[2] = {"right_shoulder,right_elbow,right_wrist", "left_wrist"};
+  taihri_frame* frame = NULL;
+  CHECK(taihri_encode_frame(session, &image, &k, NULL, &frame) == TAIHRI_OK);
+  for (int q = 0; q < 2 && frame; ++q) {
+    request.keypoints = lists[q];
+    taihri_result* separate = NULL;
+    taihri_result* asked = NULL;
+    CHECK(taihri_run(session, &image, &k, &request, &separate) == TAIHRI_OK);
+    CHECK(taihri_ask(session, frame, &request, &asked) == TAIHRI_OK);
+    if (separate && asked) {
+      CHECK(strcmp(taihri_result_raw_text(separate), taihri_result_raw_text(asked)) == 0);
+      CHECK(strstr(taihri_result_json(asked), q ? "\"frame_reused\":true" : "\"frame_reused\":false") != NULL);
+      CHECK(strstr(taihri_result_json(asked), q ? "\"question\":1" : "\"question\":0") != NULL);
+    }
+    taihri_result_free(separate);
+    taihri_result_free(asked);
+  }
+  taihri_session* other = NULL;
+  CHECK(taihri_session_open(argv[1], 1, &other) == TAIHRI_OK);
+  result = NULL;
+  CHECK(taihri_ask(other, frame, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  CHECK(result == NULL);
+  CHECK(taihri_ask(session, NULL, &request, &result) == TAIHRI_ERROR_INVALID_ARGUMENT);
+  taihri_frame_free(frame);
+  taihri_session_close(other);
+
   taihri_session_close(session);
   if (failures) {
     fprintf(stderr, "%d check(s) failed\n", failures);

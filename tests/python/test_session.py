@@ -106,6 +106,22 @@ class SessionTest(unittest.TestCase):
         self.assertIn("keypoints_3d", self.session.run(rgb, fx=meta["fx"], cx=meta["cx"], cy=meta["cy"],
                                                        prompt=meta["prompt"]))
 
+    def test_questions_on_one_frame_answer_as_separate_runs(self):
+        _, rgb, meta = frame(0)
+        camera = dict(fx=meta["fx"], fy=meta["fy"], cx=meta["cx"], cy=meta["cy"])
+        questions = [dict(keypoints=["right_shoulder", "right_elbow", "right_wrist"]),
+                     dict(prompt=meta["prompt"]), dict(task="hug")]
+        with self.session.encode(rgb, **camera) as encoded:
+            for index, question in enumerate(questions):
+                asked = self.session.ask(encoded, **question)
+                self.assertEqual(asked.pop("question"), index)
+                self.assertEqual(asked.pop("frame_reused"), index > 0)
+                self.assertEqual(without_run_details(asked), without_run_details(self.session.run(rgb, **camera, **question)))
+        with self.assertRaises(taihri.Error):
+            self.session.ask(encoded, prompt="hi")
+        with self.assertRaises(taihri.Error):
+            self.session.ask("not a frame", prompt="hi")
+
     def test_a_missing_model_names_the_file(self):
         with self.assertRaises(taihri.Error) as caught:
             taihri.Session("/nonexistent/model.taihri")
