@@ -1,8 +1,16 @@
 # The `taihri` command: one file per subcommand, each registering itself (apps/command.h).
-add_executable(taihri main.cpp flags.cpp progress.cpp overlay.cpp
+# `taihri serve` uses Debian's cpp-httplib (libcpp-httplib-dev), which ships a pkg-config file and
+# a compiled library; its Cflags carry the feature macros the library was built with, which the
+# header's class layouts depend on.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+add_executable(taihri main.cpp flags.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
                cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
-               cmd_verify_fixture.cpp)
+               cmd_verify_fixture.cpp cmd_serve.cpp
+               serve/deadline_stream.cpp serve/image_bytes.cpp serve/metrics.cpp serve/server.cpp
+               serve/session_pool.cpp)
 target_link_libraries(taihri PRIVATE taihri_session taihri_eval taihri_fixture taihri_weights_tools
-                      taihri_opencv_imgcodecs nlohmann_json::nlohmann_json)
+                      taihri_opencv_imgcodecs nlohmann_json::nlohmann_json PkgConfig::CPP_HTTPLIB)
 taihri_warnings(taihri)

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -12,6 +13,8 @@
 #include "apps/flags.h"
 #include "apps/overlay.h"
 #include "apps/progress.h"
+#include "apps/request_json.h"
+#include "apps/run_stream.h"
 #include "runtime/image/image.h"
 #include "taihri/error.h"
 #include "taihri/result_json.h"
@@ -31,7 +34,40 @@ constexpr const char* kUsage =
     "                  [--box on|off|optional] [--max-tokens N] [--repetition-penalty P] [--any-order]\n"
     "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
     "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
-    "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n";
+    "       taihri run --model M --stream [--threads N] [--kv-cache f32|f16] [--verbose]\n"
+    "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n"
+    "  --stream: one request JSON per line on stdin (the body of `taihri serve`'s POST /v1/keypoints,\n"
+    "  with `image` a path or `image_base64`), one answer line per request on stdout, in order;\n"
+    "  a bad line is answered {\"id\": ..., \"error\": {\"code\", \"message\"}} (docs/serving.md).\n";
+
+// --threads, --kv-cache and --verbose, shared by the one-shot and the stream modes.
+taihri::SessionOptions session_options_from(const taihri::app::Flags& flags) {
+  long long threads = flags.get_int("threads", 0);
+  if (threads < 0 || threads > 1024) throw Error("--threads must be between 0 (physical cores) and 1024");
+  taihri::SessionOptions options;
+  options.threads = int(threads);
+  options.verbose = flags.has("verbose");
+  if (auto kv = flags.get("kv-cache")) {
+    if (*kv == "f32") options.kv_cache = taihri::KvCache::kF32;
+    else if (*kv == "f16") options.kv_cache = taihri::KvCache::kF16;
+    else throw Error("--kv-cache must be f32 or f16");
+  }
+  return options;
+}
+
+// Requests come from stdin, so every per-request flag would be silently ignored: refuse them.
+int run_stream_mode(const taihri::app::Flags& flags) {
+  for (const char* name : {"image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints", "json",
+                           "overlay", "overlay-dir", "extrinsics", "task", "crop", "box", "max-tokens",
+                           "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "any-order",
+                           "unconstrained", "no-jump-forward"}) {
+    if (flags.has(name)) throw Error(std::string("--") + name + " does not apply with --stream: each line carries its request");
+  }
+  std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
+  int failures = taihri::app::run_stream(*session, std::cin, stdout);
+  if (failures) std::fprintf(stderr, "taihri run --stream: %d request(s) failed\n", failures);
+  return failures ? 1 : 0;
+}
 
 taihri::RgbImage load_image(const std::string& path) {
   if (!fs::exists(path)) throw Error("image '" + path + "' does not exist");
@@ -76,11 +112,12 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
                            {"model", "image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints",
                             "json", "overlay", "overlay-dir", "extrinsics", "task", "threads", "crop", "box",
                             "max-tokens", "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "kv-cache"},
-                           {"any-order", "unconstrained", "no-jump-forward", "verbose", "help"});
+                           {"any-order", "unconstrained", "no-jump-forward", "stream", "verbose", "help"});
   if (flags.has("help") || !flags.positionals().empty()) {
     std::fprintf(stderr, "%s", kUsage);
     return flags.has("help") ? 0 : 2;
   }
+  if (flags.has("stream")) return run_stream_mode(flags);
   int sources = flags.has("image") + flags.has("image-dir") + flags.has("image-list");
   if (sources != 1) throw Error("give exactly one of --image, --image-dir, --image-list");
   bool batch = !flags.has("image");
@@ -135,17 +172,7 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   json.task = task;
   if (auto e = flags.get("extrinsics")) json.extrinsics = taihri::load_extrinsics(*e);
 
-  long long threads = flags.get_int("threads", 0);
-  if (threads < 0 || threads > 1024) throw Error("--threads must be between 0 (physical cores) and 1024");
-  taihri::SessionOptions session_options;
-  session_options.threads = int(threads);
-  session_options.verbose = flags.has("verbose");
-  if (auto kv = flags.get("kv-cache")) {
-    if (*kv == "f32") session_options.kv_cache = taihri::KvCache::kF32;
-    else if (*kv == "f16") session_options.kv_cache = taihri::KvCache::kF16;
-    else throw Error("--kv-cache must be f32 or f16");
-  }
-  std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options);
+  std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
 
   std::FILE* out = stdout;
   std::string json_path = flags.get_or("json", "");
@@ -157,10 +184,8 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     taihri::RgbImage image = load_image(path);
     request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
     taihri::Result r = session->run(request);
-    const auto& t = r.timings;
     json.image = path;
-    json.timings_ms = {{"preprocess", t.preprocess_ms}, {"vision", t.vision_ms}, {"prefill", t.prefill_ms},
-                       {"decode", t.decode_ms},         {"total", t.total_ms}};
+    json.timings_ms = taihri::app::stage_timings_ms(r.timings);
     json.indent = batch ? -1 : 2;
     std::string text = taihri::result_to_json(r.keypoints, r.geometry, json);
     std::fprintf(out, "%s\n", text.c_str());

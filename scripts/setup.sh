@@ -7,7 +7,7 @@ set -euo pipefail
 
 PACKAGES=(g++ cmake ninja-build pkg-config libeigen3-dev libopencv-core-dev libopencv-imgproc-dev
           libopencv-imgcodecs-dev libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev
-          python3 python3-numpy)
+          libcpp-httplib-dev python3 python3-numpy)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
