@@ -1,9 +1,9 @@
 # The `taihri` command: one file per subcommand, each registering itself (apps/command.h).
 # `taihri serve` uses Debian's cpp-httplib (libcpp-httplib-dev), which ships a pkg-config file and
 # a compiled library; its Cflags carry the feature macros the library was built with, which the
-# header's class layouts depend on.
+# header's class layouts depend on. GLOBAL: tests/serve drives the server with httplib's client.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
 add_executable(taihri main.cpp flags.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp

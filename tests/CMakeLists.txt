@@ -39,7 +39,7 @@ set_tests_properties(convert_demo_models PROPERTIES FIXTURES_SETUP demo_models)
 set(test_tmp ${CMAKE_BINARY_DIR}/test-tmp)
 file(MAKE_DIRECTORY ${test_tmp})
 # Every folder of C++ tests is an area (data/ holds their inputs; c_api/ is the C program below).
-set(test_areas convert demo forward grammar kernels model_file preprocess quant session taihri tokenizer)
+set(test_areas convert demo forward grammar kernels model_file preprocess quant serve session taihri tokenizer)
 foreach(area ${test_areas})
   set(area_dir ${CMAKE_CURRENT_SOURCE_DIR}/${area})
   file(GLOB area_sources CONFIGURE_DEPENDS ${area_dir}/*.cpp)
@@ -69,6 +69,10 @@ foreach(area ${test_areas})
     set(extra_properties FIXTURES_REQUIRED demo_models TIMEOUT 600)
     target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
                                                  TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}")
+  elseif(area STREQUAL "serve")
+    # Starts `taihri serve` on the committed demo model and talks to it with httplib's client.
+    target_link_libraries(${target} PRIVATE PkgConfig::CPP_HTTPLIB)
+    target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo")
   endif()
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS ${area} ${extra_properties}

@@ -1,0 +1,90 @@
+// `taihri run --stream`: one answer line per request line, in order, bad lines answered with an
+// error line and the rest still served.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "tests/serve/server_process.h"
+
+namespace taihri::serve_test {
+namespace {
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+TEST(RunStream, AnswersEveryLineInOrderAndSurvivesBadOnes) {
+  const auto dir = std::filesystem::temp_directory_path() / ("run-stream-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  Json by_path = good_request();
+  by_path["image"] = demo_frame(0);
+  by_path["id"] = "first";
+  Json by_bytes = {{"intrinsics", demo_intrinsics()}, {"keypoints", {"left_wrist", "right_wrist"}}, {"id", 2}};
+  by_bytes["image_base64"] = base64(read_file(demo_frame(1)));
+  Json unknown_joint = by_path;
+  unknown_joint.erase("prompt");
+  unknown_joint["keypoints"] = {"nose"};
+  unknown_joint["id"] = "bad-joint";
+  Json missing_file = by_path;
+  missing_file["image"] = (dir / "nowhere.png").string();
+  missing_file["id"] = "missing";
+  Json both_images = by_bytes;
+  both_images["image"] = demo_frame(0);
+  both_images["id"] = "both";
+  const std::vector<std::string> input = {
+      by_path.dump(), "{not json", unknown_joint.dump(), "", missing_file.dump(), "[1]", both_images.dump(), by_bytes.dump()};
+  {
+    std::ofstream in(dir / "in.jsonl");
+    for (const auto& line : input) in << line << "\n";
+  }
+  const std::string cmd = std::string(TAIHRI_CLI) + " run --stream --threads 1 --model " + kDemoModel + " < " +
+                          (dir / "in.jsonl").string() + " > " + (dir / "out.jsonl").string() + " 2> " +
+                          (dir / "err.txt").string();
+  const int status = std::system(cmd.c_str());
+  EXPECT_NE(status, 0);  // some lines failed, as in batch mode
+  const auto out = lines_of(read_file((dir / "out.jsonl").string()));
+  ASSERT_EQ(out.size(), 7u) << read_file((dir / "err.txt").string());  // the blank line is no request
+
+  Json first = Json::parse(out[0]);
+  EXPECT_EQ(first["id"], "first");
+  EXPECT_EQ(first["image"], demo_frame(0));
+  Json expected_first = comparable(run_cli_json(demo_frame(0), good_request()));
+  EXPECT_EQ(comparable(first), expected_first);
+
+  auto expect_error = [&](size_t line, const Json& id, const std::string& code, const std::string& mentions) {
+    SCOPED_TRACE(out[line]);
+    Json j = Json::parse(out[line]);
+    EXPECT_EQ(j.value("id", Json()), id);
+    EXPECT_EQ(j["error"]["code"], code);
+    EXPECT_NE(j["error"]["message"].get<std::string>().find(mentions), std::string::npos);
+  };
+  expect_error(1, nullptr, "invalid_json", "not valid JSON");
+  expect_error(2, "bad-joint", "invalid_request", "nose");
+  expect_error(3, "missing", "invalid_image", "nowhere.png");
+  expect_error(4, nullptr, "invalid_request", "object");
+  expect_error(5, "both", "invalid_request", "exactly one of image");
+
+  Json last = Json::parse(out[6]);
+  EXPECT_EQ(last["id"], 2);
+  EXPECT_EQ(comparable(last), comparable(run_cli_json(demo_frame(1), by_bytes)));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RunStream, RefusesPerRequestFlags) {
+  const std::string cmd = std::string(TAIHRI_CLI) + " run --stream --model " + kDemoModel + " --fx 600 < /dev/null 2>&1";
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buffer[256];
+  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  EXPECT_NE(::pclose(pipe), 0);
+  EXPECT_NE(output.find("--fx does not apply with --stream"), std::string::npos) << output;
+}
+
+}  // namespace
+}  // namespace taihri::serve_test
