@@ -111,12 +111,15 @@ TEST(ServeLoad, OverflowIsAnswered503AndNothingIsDropped) {
 }
 
 TEST(ServeLoad, PassedDeadlineIs504WithoutAModelRun) {
-  ServerProcess server({"--threads", "1", "--parallel", "1", "--queue", "32", "--timeout-ms", "200"});
+  // 8 clients keep 8 requests of ~15 ms each in flight behind one session, so a request waits
+  // about 100 ms, past the 60 ms deadline, unless it is lucky.
+  constexpr int kClients = 8, kPerClient = 4;
+  ServerProcess server({"--threads", "1", "--parallel", "1", "--queue", "16", "--timeout-ms", "60"});
   const std::string image = read_file(demo_frame(0));
   std::mutex mutex;
   std::map<int, int> by_status;
   int transport_errors = 0;
-  run_clients(24, 1, [&](int, int) {
+  run_clients(kClients, kPerClient, [&](int, int) {
     auto client = server.client();
     auto res = post_multipart(client, image, good_request().dump());
     std::lock_guard lock(mutex);
@@ -129,12 +132,14 @@ TEST(ServeLoad, PassedDeadlineIs504WithoutAModelRun) {
       EXPECT_EQ(Json::parse(res->body)["error"]["code"], "deadline_exceeded");
     }
   });
-  EXPECT_EQ(transport_errors, 0);
-  EXPECT_EQ(by_status[200] + by_status[504], 24);
+  EXPECT_EQ(by_status[200] + by_status[504] + transport_errors, kClients * kPerClient);
   EXPECT_GT(by_status[504], 0);
   auto metrics = server.client().Get("/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_EQ(metric(metrics->body, "taihri_model_runs_total"), by_status[200]);
+  // On a loaded machine an upload itself may outlast the deadline; the server then cuts it, and
+  // counts it, rather than dropping it silently.
+  EXPECT_EQ(metric(metrics->body, "taihri_connections_cut_total"), transport_errors);
 }
 
 TEST(ServeLoad, SigtermLetsAcceptedRequestsFinishAndExitsZero) {
