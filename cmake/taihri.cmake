@@ -30,11 +30,11 @@ function(taihri_warnings target)
   endif()
 endfunction()
 
-# Debian ships OpenCVConfig.cmake only with the all-modules libopencv-dev, so find the three
+# Debian ships OpenCVConfig.cmake only with the all-modules libopencv-dev, so find the four
 # modules we use directly and wrap them as imported targets.
 function(taihri_find_opencv)
   find_path(TAIHRI_OPENCV_INCLUDE opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
-  foreach(module core imgproc imgcodecs)
+  foreach(module core imgproc imgcodecs videoio)
     find_library(TAIHRI_OPENCV_${module} opencv_${module} REQUIRED)
     add_library(taihri_opencv_${module} UNKNOWN IMPORTED GLOBAL)
     set_target_properties(taihri_opencv_${module} PROPERTIES
@@ -43,6 +43,7 @@ function(taihri_find_opencv)
   endforeach()
   set_property(TARGET taihri_opencv_imgproc PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_core)
   set_property(TARGET taihri_opencv_imgcodecs PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_imgproc)
+  set_property(TARGET taihri_opencv_videoio PROPERTY INTERFACE_LINK_LIBRARIES taihri_opencv_imgcodecs)
 endfunction()
 
 # A static library of taihri's own code from the sources listed after the target name (paths
