@@ -32,6 +32,8 @@ taihri_find_xsimd()
 taihri_find_opencv()
 
 add_subdirectory(kernels)
+# The roofline probes: `taihri bench` needs them, so they build with or without TAIHRI_BUILD_BENCH.
+add_subdirectory(bench/roofline)
 add_subdirectory(tokenizer)
 add_subdirectory(runtime)
 add_subdirectory(weights_tools)

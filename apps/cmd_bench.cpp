@@ -24,8 +24,8 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "bench/roofline/roofline.h"
 #include "kernels/dispatch.h"
-#include "kernels/roofline.h"
 #include "kernels/thread_pool.h"
 #include "runtime/decode/generate.h"
 #include "runtime/decode/sampling.h"
@@ -227,7 +227,7 @@ int run_bench(const std::vector<std::string>& args) {
   // each on this project's VM); the second, over the same tokens, is a later request's. A run
   // given a probe reads it after every step, into probe_s.
   double probe_s = 0;
-  auto decode = [&](const taihri::kernels::ReadProbe* probe) {
+  auto decode = [&](const taihri::roofline::ReadProbe* probe) {
     text.truncate(int64_t(ids.size()));
     double ms = 0;
     std::span<const float> last = logits;
@@ -248,12 +248,12 @@ int run_bench(const std::vector<std::string>& args) {
   // run's steps by the same seconds' reads. The best of four reads of 512 MiB is kept beside it.
   double probe_bytes = 0, decode_alternated_ms = 0;
   {
-    const taihri::kernels::ReadProbe probe(size_t(256) << 20, &pool);
+    const taihri::roofline::ReadProbe probe(size_t(256) << 20, &pool);
     decode_alternated_ms = decode(&probe);
     probe_bytes = double(probe.bytes());
   }
   const double read_bw_gbs = probe_bytes * double(gen_tokens) / probe_s * 1e-9;
-  const double read_bw_best_gbs = taihri::kernels::measure_read_bandwidth(&pool);
+  const double read_bw_best_gbs = taihri::roofline::measure_read_bandwidth(&pool);
   const uint64_t decode_bytes = text.decode_weight_bytes();
   const double roofline_tok_s = read_bw_gbs * 1e9 / double(decode_bytes);
   const double decode_alternated_tok_s = double(gen_tokens) / (decode_alternated_ms / 1e3);

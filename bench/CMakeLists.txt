@@ -1,5 +1,5 @@
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(taihri_bench ${bench_sources})
-target_link_libraries(taihri_bench PRIVATE taihri_session taihri_weights_tools benchmark::benchmark)
+target_link_libraries(taihri_bench PRIVATE taihri_session taihri_weights_tools taihri_roofline benchmark::benchmark)
 target_compile_definitions(taihri_bench PRIVATE TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}")
 taihri_warnings(taihri_bench)

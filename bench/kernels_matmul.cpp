@@ -14,11 +14,11 @@
 #include <vector>
 
 #include "bench/kernels_bench.h"
+#include "bench/roofline/roofline.h"
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
-#include "kernels/roofline.h"
 #include "kernels/thread_pool.h"
 
 namespace taihri::bench {
@@ -114,14 +114,14 @@ void run_case(benchmark::State& state, const Case& c) {
     kernel_seconds += s;
     next = (next + 1) % weights.size();
     if (gemv && (next == 0 || read_seconds == 0)) {
-      for (size_t i = 0; i < storage.size(); ++i) read_seconds += kernels::time_read(storage[i].data(), wbytes, &pool);
+      for (size_t i = 0; i < storage.size(); ++i) read_seconds += roofline::time_read(storage[i].data(), wbytes, &pool);
       read_bytes += double(wbytes) * double(storage.size());
     }
     if (!gemv) {
       // About 2 ms of the peak loop after each product (2-15 ms), long enough that waking the
       // pool is under 1% of it.
       double ops = 0;
-      peak_seconds += kernels::time_peak(c.isa, c.format, &pool, 1'000'000, &ops);
+      peak_seconds += roofline::time_peak(c.isa, c.format, &pool, 1'000'000, &ops);
       peak_ops += ops;
     }
   }
@@ -171,14 +171,14 @@ void register_kernel_benchmarks(KernelSet set) {
   std::printf("taihri_bench: %s\n", kernels::describe_kernels().c_str());
   for (int threads : {1, 2}) {
     std::printf("roofline: read bandwidth, %d thread(s): %.1f GB/s\n", threads,
-                kernels::measure_read_bandwidth(&pool_for(threads)));
+                roofline::measure_read_bandwidth(&pool_for(threads)));
     for (Isa isa : isas) {
       for (WeightFormat f : all_formats) {
         if (f == WeightFormat::Q4_0) continue;  // same instruction as q8_0
-        const double p = kernels::measure_peak_gops(isa, f, &pool_for(threads));
+        const double p = roofline::measure_peak_gops(isa, f, &pool_for(threads));
         if (p > 0) {
           std::printf("roofline: %-10s %-4s %d thread(s): %7.1f GOP/s (%s)\n", kernels::isa_name(isa),
-                      kernels::format_name(f), threads, p, kernels::peak_instruction(isa, f));
+                      kernels::format_name(f), threads, p, roofline::peak_instruction(isa, f));
         }
       }
     }

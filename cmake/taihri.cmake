@@ -54,6 +54,46 @@ function(taihri_library target)
   taihri_warnings(${target})
 endfunction()
 
+# Sets out_var to the sources listed after it that belong to this architecture. A file named
+# `*__<isa>.cpp` is compiled with that ISA's flags and no other file is, so the baseline code runs
+# on any CPU of the architecture and a dispatcher picks the faster path at run time; a file of the
+# other architecture's ISAs is left out. Call it from the folder that adds the target (source file
+# properties belong to a folder).
+function(taihri_isa_sources out_var)
+  # GCC 12's AVX-512 headers self-initialise "undefined" vectors (_mm512_undefined_*), which
+  # -W(maybe-)uninitialized reports inside every intrinsic that uses one.
+  set(isa_flags_avx2        -mavx2 -mfma -mf16c -mbmi2 -Wno-maybe-uninitialized -Wno-uninitialized)
+  set(isa_flags_avx512      ${isa_flags_avx2} -mavx512f -mavx512cd -mavx512bw -mavx512vl -mavx512dq)
+  set(isa_flags_avx512vnni  ${isa_flags_avx512} -mavx512vnni)
+  set(isa_flags_avx512bf16  ${isa_flags_avx512} -mavx512bf16)
+  set(isa_flags_neon        "")
+  set(isa_flags_dotprod     -march=armv8.2-a+dotprod)
+  set(isa_flags_i8mm        -march=armv8.6-a+dotprod+i8mm)
+  set(x86_isas avx2 avx512 avx512vnni avx512bf16)
+  set(arm_isas neon dotprod i8mm)
+  set(selected "")
+  foreach(src ${ARGN})
+    get_filename_component(name ${src} NAME_WE)
+    if(name MATCHES "__([a-z0-9]+)$")
+      set(isa ${CMAKE_MATCH_1})
+      if(isa IN_LIST x86_isas AND NOT TAIHRI_ARCH_X86)
+        continue()
+      endif()
+      if(isa IN_LIST arm_isas AND NOT TAIHRI_ARCH_ARM64)
+        continue()
+      endif()
+      if(NOT DEFINED isa_flags_${isa})
+        message(FATAL_ERROR "source file ${src}: unknown ISA suffix '${isa}'")
+      endif()
+      if(isa_flags_${isa})
+        set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${isa_flags_${isa}}")
+      endif()
+    endif()
+    list(APPEND selected ${src})
+  endforeach()
+  set(${out_var} ${selected} PARENT_SCOPE)
+endfunction()
+
 # xsimd 13 is header-only; Debian's package config drags in xtl for std::complex support we do
 # not use, so wrap the headers directly and check the version.
 function(taihri_find_xsimd)

@@ -1,9 +1,9 @@
 // Peak loop for vdpbf16ps (32 bf16 multiply-adds per instruction).
 #include <immintrin.h>
 
-#include "kernels/roofline_loops.h"
+#include "bench/roofline/roofline_loops.h"
 
-namespace taihri::kernels::avx512bf16 {
+namespace taihri::roofline::avx512bf16 {
 
 double bf16_dot_peak_loop(int64_t iterations) {
   __m512 acc[12];
@@ -19,4 +19,4 @@ double bf16_dot_peak_loop(int64_t iterations) {
   return double(iterations) * 12 * 32 * 2;
 }
 
-}  // namespace taihri::kernels::avx512bf16
+}  // namespace taihri::roofline::avx512bf16

@@ -1,10 +1,10 @@
-// Internal: the peak-throughput loops of kernels/roofline.h, one per ISA file. Each runs
+// Internal: the peak-throughput loops of bench/roofline/roofline.h, one per ISA file. Each runs
 // `iterations` rounds of independent accumulator chains and returns the ops it performed.
 #pragma once
 
 #include <cstdint>
 
-namespace taihri::kernels {
+namespace taihri::roofline {
 
 #if defined(__x86_64__)
 namespace avx2 {
@@ -23,4 +23,4 @@ double bf16_dot_peak_loop(int64_t iterations);
 }  // namespace avx512bf16
 #endif
 
-}  // namespace taihri::kernels
+}  // namespace taihri::roofline

@@ -9,8 +9,14 @@
 #include "kernels/formats.h"
 
 namespace taihri::kernels {
-
 class ThreadPool;
+}  // namespace taihri::kernels
+
+namespace taihri::roofline {
+
+using kernels::Isa;
+using kernels::ThreadPool;
+using kernels::WeightFormat;
 
 // Sequential read bandwidth in GB/s (1e9 bytes/s): one stream per thread over its share of a
 // `bytes` buffer far larger than the caches, best of `repeats`. The buffer asks for 2 MiB huge
@@ -56,4 +62,4 @@ double time_peak(Isa isa, WeightFormat format, ThreadPool* pool, int64_t iterati
 // The name of that instruction, for reports.
 const char* peak_instruction(Isa isa, WeightFormat format);
 
-}  // namespace taihri::kernels
+}  // namespace taihri::roofline

@@ -1,4 +1,4 @@
-#include "kernels/roofline.h"
+#include "bench/roofline/roofline.h"
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -11,14 +11,14 @@
 #include <new>
 #include <vector>
 
-#include "kernels/roofline_loops.h"
+#include "bench/roofline/roofline_loops.h"
 #include "kernels/thread_pool.h"
 
-namespace taihri::kernels {
+namespace taihri::roofline {
 namespace {
 
 // Anonymous memory in 2 MiB huge pages where the kernel gives them (the way ModelFile maps the
-// weights, runtime/model_file.cpp), else in base pages.
+// weights, runtime/model/model_file.cpp), else in base pages.
 void* map_huge(size_t bytes) {
 #if defined(__linux__)
   void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -165,4 +165,4 @@ double time_peak(Isa isa, WeightFormat format, ThreadPool* pool, int64_t iterati
   return loop ? run_peak_once(loop, pool, iterations, ops) : 0;
 }
 
-}  // namespace taihri::kernels
+}  // namespace taihri::roofline

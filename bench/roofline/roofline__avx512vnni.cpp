@@ -1,9 +1,9 @@
 // Peak loop for vpdpbusd (64 byte multiply-adds per instruction).
 #include <immintrin.h>
 
-#include "kernels/roofline_loops.h"
+#include "bench/roofline/roofline_loops.h"
 
-namespace taihri::kernels::avx512vnni {
+namespace taihri::roofline::avx512vnni {
 
 double int8_dot_peak_loop(int64_t iterations) {
   __m512i acc[12];
@@ -19,4 +19,4 @@ double int8_dot_peak_loop(int64_t iterations) {
   return double(iterations) * 12 * 64 * 2;
 }
 
-}  // namespace taihri::kernels::avx512vnni
+}  // namespace taihri::roofline::avx512vnni

@@ -1,9 +1,9 @@
 // Peak loops for avx512: the int8 dot sequence of the non-VNNI q8_0/q4_0 tiles and f32 FMA.
 #include <immintrin.h>
 
-#include "kernels/roofline_loops.h"
+#include "bench/roofline/roofline_loops.h"
 
-namespace taihri::kernels::avx512 {
+namespace taihri::roofline::avx512 {
 
 // 12 independent chains, each feeding its own bytes back into the product so that no two
 // chains compute the same value (which the compiler would share).
@@ -37,4 +37,4 @@ double fma_peak_loop(int64_t iterations) {
   return double(iterations) * 12 * (512 / 32) * 2;
 }
 
-}  // namespace taihri::kernels::avx512
+}  // namespace taihri::roofline::avx512
