@@ -59,10 +59,12 @@ std::vector<uint8_t> random_packed(WeightFormat f, int64_t N, int64_t K, uint64_
     const uint64_t r = next();
     std::memcpy(&bytes[i], &r, 8);
   }
-  const uint64_t block_bytes = f == WeightFormat::Q8_0 ? 32 + 512 : 32 + 256;
+  const uint64_t block_bytes = uint64_t(kernels::rows16_block_bytes(f));
   const uint16_t scale = kernels::f32_to_f16(1e-3f);
   for (uint64_t b = 0; b < bytes.size(); b += block_bytes) {
-    for (int r = 0; r < 16; ++r) std::memcpy(&bytes[b + 2 * r], &scale, 2);
+    for (int r = 0; r < kernels::kGroupRows; ++r) {
+      std::memcpy(&bytes[b + uint64_t(kernels::rows16_scale_offset(r))], &scale, 2);
+    }
   }
   return bytes;
 }

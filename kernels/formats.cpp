@@ -21,14 +21,8 @@ const char* format_name(WeightFormat format) {
 }
 
 uint64_t rows16_group_bytes(WeightFormat format, int64_t K) {
-  const uint64_t blocks = uint64_t(q_blocks(K));
-  switch (format) {
-    case WeightFormat::F32: return uint64_t(K) * kGroupRows * 4;
-    case WeightFormat::BF16: return uint64_t((K + 1) / 2) * kGroupRows * 4;
-    case WeightFormat::Q8_0: return blocks * (kGroupRows * 2 + kGroupRows * kQBlock);
-    case WeightFormat::Q4_0: return blocks * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
-  }
-  return 0;
+  const int64_t block_k = rows16_block_k(format);
+  return uint64_t((K + block_k - 1) / block_k) * uint64_t(rows16_block_bytes(format));
 }
 
 uint64_t packed_bytes(WeightFormat format, uint32_t layout, uint32_t layout_param, int64_t N,
@@ -125,30 +119,38 @@ void convert_rows16(WeightFormat format, uint8_t* packed, int64_t N, int64_t K, 
         case WeightFormat::F32: {
           float* row = static_cast<float*>(plain) + n * K;
           for (int64_t k = 0; k < K; ++k) {
-            float* slot = reinterpret_cast<float*>(grp) + k * kGroupRows + r;
-            if (write) *slot = real ? row[k] : 0.0f;
-            else if (real) row[k] = *slot;
+            uint8_t* slot = grp + rows16_block_offset(format, k) + rows16_value_offset(format, r, 0);
+            if (write) {
+              const float v = real ? row[k] : 0.0f;
+              std::memcpy(slot, &v, 4);
+            } else if (real) {
+              std::memcpy(&row[k], slot, 4);
+            }
           }
           break;
         }
         case WeightFormat::BF16: {
           uint16_t* row = static_cast<uint16_t*>(plain) + n * K;
           for (int64_t k = 0; k < (K + 1) / 2 * 2; ++k) {
-            uint16_t* slot = reinterpret_cast<uint16_t*>(grp) + (k / 2) * kGroupRows * 2 + r * 2 + k % 2;
-            if (write) *slot = real && k < K ? row[k] : 0;
-            else if (real && k < K) row[k] = *slot;
+            uint8_t* slot = grp + rows16_block_offset(format, k / 2) + rows16_value_offset(format, r, k % 2);
+            if (write) {
+              const uint16_t v = real && k < K ? row[k] : 0;
+              std::memcpy(slot, &v, 2);
+            } else if (real && k < K) {
+              std::memcpy(&row[k], slot, 2);
+            }
           }
           break;
         }
         case WeightFormat::Q8_0: {
           BlockQ8_0* row = static_cast<BlockQ8_0*>(plain) + n * blocks;
           for (int64_t b = 0; b < blocks; ++b) {
-            uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock);
-            uint16_t* scale = reinterpret_cast<uint16_t*>(blk) + r;
+            uint8_t* blk = grp + rows16_block_offset(format, b);
+            uint8_t* scale = blk + rows16_scale_offset(r);
             if (write) std::memcpy(scale, real ? &row[b].d : &kZeroHalf, 2);
             else if (real) std::memcpy(&row[b].d, scale, 2);
             for (int i = 0; i < kQBlock; ++i) {
-              uint8_t* slot = blk + kGroupRows * 2 + (i / 4) * 64 + r * 4 + i % 4;
+              uint8_t* slot = blk + rows16_quant_offset(r, i);
               if (write) *slot = uint8_t((real ? row[b].q[i] : 0) + 128);
               else if (real) row[b].q[i] = int8_t(int(*slot) - 128);
             }
@@ -158,14 +160,14 @@ void convert_rows16(WeightFormat format, uint8_t* packed, int64_t N, int64_t K, 
         case WeightFormat::Q4_0: {
           BlockQ4_0* row = static_cast<BlockQ4_0*>(plain) + n * blocks;
           for (int64_t b = 0; b < blocks; ++b) {
-            uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
-            uint16_t* scale = reinterpret_cast<uint16_t*>(blk) + r;
+            uint8_t* blk = grp + rows16_block_offset(format, b);
+            uint8_t* scale = blk + rows16_scale_offset(r);
             if (write) std::memcpy(scale, real ? &row[b].d : &kZeroHalf, 2);
             else if (real) std::memcpy(&row[b].d, scale, 2);
             // Plain byte j holds elements j and j+16; packed chunk c (0..3), byte b4 holds
             // elements 4c+b4 and 16+4c+b4: the same pairing, only the byte order differs.
             for (int j = 0; j < 16; ++j) {
-              uint8_t* slot = blk + kGroupRows * 2 + (j / 4) * 64 + r * 4 + j % 4;
+              uint8_t* slot = blk + rows16_quant_offset(r, j);
               if (write) *slot = real ? row[b].q[j] : 0x88;
               else if (real) row[b].q[j] = *slot;
             }
@@ -178,6 +180,50 @@ void convert_rows16(WeightFormat format, uint8_t* packed, int64_t N, int64_t K, 
 }
 
 }  // namespace
+
+void dequantize_rows16_row(WeightFormat format, const uint8_t* group, int64_t K, int64_t r,
+                           float* out) {
+  auto scale = [&](const uint8_t* blk) {
+    uint16_t h;
+    std::memcpy(&h, blk + rows16_scale_offset(r), 2);
+    return f16_to_f32(h);
+  };
+  switch (format) {
+    case WeightFormat::F32:
+      for (int64_t k = 0; k < K; ++k) {
+        std::memcpy(out + k, group + rows16_block_offset(format, k) + rows16_value_offset(format, r, 0), 4);
+      }
+      break;
+    case WeightFormat::BF16:
+      for (int64_t k = 0; k < K; ++k) {
+        uint16_t h;
+        std::memcpy(&h, group + rows16_block_offset(format, k / 2) + rows16_value_offset(format, r, k % 2), 2);
+        out[k] = bf16_to_f32(h);
+      }
+      break;
+    case WeightFormat::Q8_0:
+      for (int64_t b = 0; b < q_blocks(K); ++b) {
+        const uint8_t* blk = group + rows16_block_offset(format, b);
+        const float d = scale(blk);
+        for (int64_t i = 0; i < kQBlock && b * kQBlock + i < K; ++i) {
+          out[b * kQBlock + i] = float(int(blk[rows16_quant_offset(r, i)]) - 128) * d;
+        }
+      }
+      break;
+    case WeightFormat::Q4_0:
+      for (int64_t b = 0; b < q_blocks(K); ++b) {
+        const uint8_t* blk = group + rows16_block_offset(format, b);
+        const float d = scale(blk);
+        for (int64_t j = 0; j < kQBlock / 2; ++j) {
+          const uint8_t byte = blk[rows16_quant_offset(r, j)];
+          const int64_t k_lo = b * kQBlock + j, k_hi = k_lo + kQBlock / 2;
+          if (k_lo < K) out[k_lo] = float(int(byte & 0xF) - 8) * d;
+          if (k_hi < K) out[k_hi] = float(int(byte >> 4) - 8) * d;
+        }
+      }
+      break;
+  }
+}
 
 void pack_rows16(WeightFormat format, const void* plain, int64_t N, int64_t K, uint8_t* out) {
   convert_rows16(format, out, N, K, const_cast<void*>(plain), true);

@@ -43,8 +43,42 @@ static_assert(sizeof(BlockQ8_0) == 34 && sizeof(BlockQ4_0) == 18);
 inline int64_t q_blocks(int64_t K) { return (K + kQBlock - 1) / kQBlock; }
 inline int64_t row_groups(int64_t N) { return (N + kGroupRows - 1) / kGroupRows; }
 
+// The rows16 layout as arithmetic, for the packer, the kernels of every ISA and the readers of a
+// packed row. A group is a run of blocks; block b starts at rows16_block_offset(format, b) and
+// holds rows16_block_k(format) consecutive k of all 16 rows (f32: 1, bf16: 2, q8_0/q4_0: 32).
+inline constexpr int64_t kRows16ChunkBytes = 64;  // one 512-bit vector: 4 bytes of each row
+constexpr int64_t rows16_block_k(WeightFormat format) {
+  return format == WeightFormat::F32 ? 1 : format == WeightFormat::BF16 ? 2 : kQBlock;
+}
+// f32: 16 floats; bf16: 16 pairs; q8_0: 16 f16 scales + 8 chunks (544); q4_0: scales + 4 (288).
+constexpr int64_t rows16_block_bytes(WeightFormat format) {
+  switch (format) {
+    case WeightFormat::F32:
+    case WeightFormat::BF16: return kRows16ChunkBytes;
+    case WeightFormat::Q8_0: return kGroupRows * 2 + kGroupRows * kQBlock;
+    case WeightFormat::Q4_0: return kGroupRows * 2 + kGroupRows * kQBlock / 2;
+  }
+  return 0;
+}
+constexpr int64_t rows16_block_offset(WeightFormat format, int64_t block) {
+  return block * rows16_block_bytes(format);
+}
+// Within a q8_0/q4_0 block: row r's f16 scale, the start of quant chunk j (the scales come
+// first), and quant byte i of row r (q8_0: element i of 32, stored + 128; q4_0: byte i of 16,
+// elements i and i + 16 in its low and high nibble).
+constexpr int64_t rows16_scale_offset(int r) { return 2 * r; }
+constexpr int64_t rows16_chunk_offset(int j) { return kGroupRows * 2 + j * int(kRows16ChunkBytes); }
+constexpr int64_t rows16_quant_offset(int r, int i) { return rows16_chunk_offset(i / 4) + 4 * r + i % 4; }
+// Within an f32 or bf16 block: the bytes of w[r][k] (k < rows16_block_k).
+constexpr int64_t rows16_value_offset(WeightFormat format, int r, int k) {
+  return format == WeightFormat::F32 ? 4 * r : 4 * r + 2 * k;
+}
+
 // Bytes of one packed group of 16 rows (kLayoutRows16) over K.
 uint64_t rows16_group_bytes(WeightFormat format, int64_t K);
+// Row r (< 16) of a packed group over K, in f32 (values as the plain format dequantizes them).
+void dequantize_rows16_row(WeightFormat format, const uint8_t* group, int64_t K, int64_t r,
+                           float* out);
 // Bytes of a [N, K] tensor in the given layout; throws taihri::Error for an unknown layout or a
 // layout_param that does not belong to it. The model loader bounds-checks tensors with this.
 uint64_t packed_bytes(WeightFormat format, uint32_t layout, uint32_t layout_param, int64_t N,

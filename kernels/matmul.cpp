@@ -61,6 +61,11 @@ PackedWeight PackedWeight::quantize(WeightFormat format, const float* w, int64_t
   throw Error("PackedWeight::quantize: unknown format");
 }
 
+void PackedWeight::dequantize_row(int64_t row, float* out) const {
+  if (row < 0 || row >= N_) throw Error("packed row " + std::to_string(row) + " is out of range");
+  dequantize_rows16_row(format_, group(row / kGroupRows), K_, row % kGroupRows, out);
+}
+
 void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K, ThreadPool* pool) {
   M_ = M;
   K_ = K;

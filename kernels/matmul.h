@@ -35,6 +35,9 @@ class PackedWeight {
   const uint8_t* data() const { return data_; }
   uint64_t bytes() const { return bytes_; }
   const uint8_t* group(int64_t g) const { return data_ + uint64_t(g) * group_bytes_; }
+  // Row `row` in f32 (dequantize_rows16_row; the token embedding gathers rows with it); throws
+  // taihri::Error for a row out of range.
+  void dequantize_row(int64_t row, float* out) const;
 
  private:
   WeightFormat format_ = WeightFormat::F32;

@@ -27,7 +27,7 @@ __m256i add_dot(__m256i acc, __m256i w_unsigned, __m256i x_signed) {
 // vpmaddubsw cannot saturate (see matmul__avx512.cpp); the q4 nibbles need no such care.
 template <bool kQ4, int MR>
 void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, float* out, int64_t ld) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : 0;
   const int64_t blocks = a.blocks;
   __m256 acc[MR][2];
@@ -47,7 +47,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
       for (int j = 0; j < 4; ++j) {
         __m256i wlo[2], whi[2];
         for (int h = 0; h < 2; ++h) {
-          const __m256i packed = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + 32 + j * 64 + h * 32));
+          const __m256i packed = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + rows16_chunk_offset(j) + h * 32));
           wlo[h] = _mm256_and_si256(packed, low4);
           whi[h] = _mm256_and_si256(_mm256_srli_epi16(packed, 4), low4);
         }
@@ -64,7 +64,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
         __m256i w[2];
         for (int h = 0; h < 2; ++h) {
           w[h] = _mm256_xor_si256(
-              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + 32 + j * 64 + h * 32)), sign_bit);
+              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + rows16_chunk_offset(j) + h * 32)), sign_bit);
         }
         for (int m = 0; m < MR; ++m) {
           const __m256i x = broadcast4(xb[m] + 4 * j), xabs = _mm256_abs_epi8(x);
@@ -74,7 +74,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     }
     __m256 wscale[2];
     for (int h = 0; h < 2; ++h) {
-      wscale[h] = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(blk + h * 16)));
+      wscale[h] = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(blk + rows16_scale_offset(8 * h))));
     }
     for (int m = 0; m < MR; ++m) {
       const __m256 xscale = _mm256_set1_ps(a.d[(m0 + m) * blocks + b]);
@@ -129,7 +129,7 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
   for (int64_t p = 0; p < pairs; ++p) {
     __m256 we[2], wo[2];
     for (int h = 0; h < 2; ++h) {
-      const __m256i w = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(group + p * kGroupRows * 4 + h * 32));
+      const __m256i w = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(group + rows16_block_offset(WeightFormat::BF16, p) + h * 32));
       we[h] = _mm256_castsi256_ps(_mm256_slli_epi32(w, 16));
       wo[h] = _mm256_castsi256_ps(_mm256_and_si256(w, high_half));
     }

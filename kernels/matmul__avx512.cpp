@@ -63,7 +63,7 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
   }
   const __m512i high_half = _mm512_set1_epi32(int32_t(0xFFFF0000u));
   auto load_pair = [&](int g, int64_t p, __m512* even, __m512* odd) {
-    const __m512i w = _mm512_loadu_si512(groups[g] + p * kGroupRows * 4);
+    const __m512i w = _mm512_loadu_si512(groups[g] + rows16_block_offset(WeightFormat::BF16, p));
     *even = _mm512_castsi512_ps(_mm512_slli_epi32(w, 16));
     *odd = _mm512_castsi512_ps(_mm512_and_si512(w, high_half));
   };

@@ -19,7 +19,7 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
   }
   for (int64_t p = 0; p < pairs; ++p) {
     __m512bh w[NG];
-    for (int g = 0; g < NG; ++g) w[g] = (__m512bh)_mm512_loadu_si512(groups[g] + p * kGroupRows * 4);
+    for (int g = 0; g < NG; ++g) w[g] = (__m512bh)_mm512_loadu_si512(groups[g] + rows16_block_offset(WeightFormat::BF16, p));
     for (int m = 0; m < MR; ++m) {
       const __m512bh xp = (__m512bh)_mm512_set1_epi32(int32_t(x[m][p]));
       for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_dpbf16_ps(acc[m][g], w[g], xp);

@@ -23,7 +23,7 @@ float32x4_t load_scales(const uint8_t* p) {
 
 template <bool kQ4, int MR>
 void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, float* out, int64_t ld) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : 0;  // q8 bytes are re-signed below
   const int64_t blocks = a.blocks;
   float32x4_t acc[MR][4];
@@ -48,7 +48,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
           xhi[m] = broadcast4(xb[m] + 16 + 4 * j);
         }
         for (int q = 0; q < 4; ++q) {
-          const uint8x16_t packed = vld1q_u8(blk + 32 + j * 64 + q * 16);
+          const uint8x16_t packed = vld1q_u8(blk + rows16_chunk_offset(j) + q * 16);
           const int8x16_t wlo = vreinterpretq_s8_u8(vandq_u8(packed, vdupq_n_u8(0x0F)));
           const int8x16_t whi = vreinterpretq_s8_u8(vshrq_n_u8(packed, 4));
           for (int m = 0; m < MR; ++m) {
@@ -62,13 +62,13 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
         int8x16_t x[MR];
         for (int m = 0; m < MR; ++m) x[m] = broadcast4(xb[m] + 4 * j);
         for (int q = 0; q < 4; ++q) {
-          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + 32 + j * 64 + q * 16), vdupq_n_u8(0x80)));
+          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(j) + q * 16), vdupq_n_u8(0x80)));
           for (int m = 0; m < MR; ++m) isum[m][q] = vdotq_s32(isum[m][q], w, x[m]);
         }
       }
     }
     for (int q = 0; q < 4; ++q) {
-      const float32x4_t ws = load_scales(blk + 8 * q);
+      const float32x4_t ws = load_scales(blk + rows16_scale_offset(4 * q));
       for (int m = 0; m < MR; ++m) {
         const float32x4_t s = vmulq_n_f32(ws, a.d[(m0 + m) * blocks + b]);
         acc[m][q] = vfmaq_f32(acc[m][q], vcvtq_f32_s32(isum[m][q]), s);

@@ -21,7 +21,7 @@ float32x4_t load_scales(const uint8_t* p) {
 template <bool kQ4>
 void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const uint8_t* group,
                   float* out, float* out_next) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : 0;  // q8 bytes are re-signed below
   const int64_t blocks = a.blocks;
   // acc[q][h]: quarter q (rows 4q..4q+3), h = 0 for rows 4q, 4q+1 and 1 for 4q+2, 4q+3.
@@ -44,8 +44,8 @@ void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const
         int8x16_t c0, c1;
         if constexpr (kQ4) {
           const int j = 2 * (o % 2);
-          const uint8x16_t p0 = vld1q_u8(blk + 32 + j * 64 + q * 16);
-          const uint8x16_t p1 = vld1q_u8(blk + 32 + (j + 1) * 64 + q * 16);
+          const uint8x16_t p0 = vld1q_u8(blk + rows16_chunk_offset(j) + q * 16);
+          const uint8x16_t p1 = vld1q_u8(blk + rows16_chunk_offset(j + 1) + q * 16);
           if (o < 2) {
             c0 = vreinterpretq_s8_u8(vandq_u8(p0, vdupq_n_u8(0x0F)));
             c1 = vreinterpretq_s8_u8(vandq_u8(p1, vdupq_n_u8(0x0F)));
@@ -54,8 +54,8 @@ void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const
             c1 = vreinterpretq_s8_u8(vshrq_n_u8(p1, 4));
           }
         } else {
-          c0 = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + 32 + (2 * o) * 64 + q * 16), vdupq_n_u8(0x80)));
-          c1 = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + 32 + (2 * o + 1) * 64 + q * 16), vdupq_n_u8(0x80)));
+          c0 = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(2 * o) + q * 16), vdupq_n_u8(0x80)));
+          c1 = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(2 * o + 1) + q * 16), vdupq_n_u8(0x80)));
         }
         const int32x4_t z0 = vreinterpretq_s32_s8(c0), z1 = vreinterpretq_s32_s8(c1);
         isum[q][0] = vmmlaq_s32(isum[q][0], xo, vreinterpretq_s8_s32(vzip1q_s32(z0, z1)));
@@ -64,7 +64,7 @@ void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const
     }
     const float32x4_t xs = vcombine_f32(vdup_n_f32(a.d[row0]), vdup_n_f32(a.d[row1]));
     for (int q = 0; q < 4; ++q) {
-      const float32x4_t ws = load_scales(blk + 8 * q);
+      const float32x4_t ws = load_scales(blk + rows16_scale_offset(4 * q));
       const float32x4_t s0 = vmulq_f32(vcombine_f32(vget_low_f32(ws), vget_low_f32(ws)), xs);
       const float32x4_t s1 = vmulq_f32(vcombine_f32(vget_high_f32(ws), vget_high_f32(ws)), xs);
       acc[q][0] = vfmaq_f32(acc[q][0], vcvtq_f32_s32(isum[q][0]), s0);

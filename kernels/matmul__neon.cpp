@@ -34,7 +34,7 @@ float32x4_t load_scales(const uint8_t* p) {
 // q8 weights are re-signed (stored +128), so the q8 sum needs no offset correction.
 template <bool kQ4, int MR>
 void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, float* out, int64_t ld) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : 0;
   const int64_t blocks = a.blocks;
   float32x4_t acc[MR][4];
@@ -53,7 +53,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     if constexpr (kQ4) {
       for (int j = 0; j < 4; ++j) {
         for (int q = 0; q < 4; ++q) {
-          const uint8x16_t packed = vld1q_u8(blk + 32 + j * 64 + q * 16);
+          const uint8x16_t packed = vld1q_u8(blk + rows16_chunk_offset(j) + q * 16);
           const int8x16_t wlo = vreinterpretq_s8_u8(vandq_u8(packed, vdupq_n_u8(0x0F)));
           const int8x16_t whi = vreinterpretq_s8_u8(vshrq_n_u8(packed, 4));
           for (int m = 0; m < MR; ++m) {
@@ -65,13 +65,13 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     } else {
       for (int j = 0; j < 8; ++j) {
         for (int q = 0; q < 4; ++q) {
-          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + 32 + j * 64 + q * 16), vdupq_n_u8(0x80)));
+          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(j) + q * 16), vdupq_n_u8(0x80)));
           for (int m = 0; m < MR; ++m) isum[m][q] = add_dot(isum[m][q], w, broadcast4(xb[m] + 4 * j));
         }
       }
     }
     for (int q = 0; q < 4; ++q) {
-      const float32x4_t ws = load_scales(blk + 8 * q);
+      const float32x4_t ws = load_scales(blk + rows16_scale_offset(4 * q));
       for (int m = 0; m < MR; ++m) {
         const float32x4_t s = vmulq_n_f32(ws, a.d[(m0 + m) * blocks + b]);
         acc[m][q] = vfmaq_f32(acc[m][q], vcvtq_f32_s32(isum[m][q]), s);
@@ -126,7 +126,7 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
   for (int64_t p = 0; p < pairs; ++p) {
     const bool odd_tail = 2 * p + 1 == K;
     for (int q = 0; q < 4; ++q) {
-      const uint32x4_t w = vld1q_u32(reinterpret_cast<const uint32_t*>(group + p * kGroupRows * 4 + q * 16));
+      const uint32x4_t w = vld1q_u32(reinterpret_cast<const uint32_t*>(group + rows16_block_offset(WeightFormat::BF16, p) + q * 16));
       const float32x4_t we = vreinterpretq_f32_u32(vshlq_n_u32(w, 16));
       const float32x4_t wo = vreinterpretq_f32_u32(vandq_u32(w, vdupq_n_u32(0xFFFF0000u)));
       for (int m = 0; m < MR; ++m) {

@@ -11,16 +11,24 @@
 namespace taihri::kernels::generic {
 namespace {
 
-float scale_at(const uint8_t* scales, int r) {
+float scale_at(const uint8_t* block, int r) {
   uint16_t h;
-  std::memcpy(&h, scales + 2 * r, 2);
+  std::memcpy(&h, block + rows16_scale_offset(r), 2);
   return f16_to_f32(h);
 }
 
+float bf16_at(const uint8_t* group, int64_t pair, int r, int half) {
+  uint16_t h;
+  std::memcpy(&h, group + rows16_block_offset(WeightFormat::BF16, pair) +
+                      rows16_value_offset(WeightFormat::BF16, r, half), 2);
+  return bf16_to_f32(h);
+}
+
 // Shared shape of the q8/q4 tiles; `dot_block` adds the block's integer products into isum.
-template <int kOffset, int64_t kBlockBytes, class DotBlock>
+template <int kOffset, WeightFormat kFormat, class DotBlock>
 void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
             float* out, int64_t ld, DotBlock dot_block) {
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kFormat);
   const int64_t blocks = a.blocks;
   for (int m = 0; m < mr; ++m) {
     const int8_t* xq = a.q + (m0 + m) * blocks * kQBlock;
@@ -33,7 +41,7 @@ void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* con
         int32_t isum[kGroupRows];
         // The weights are stored with +kOffset (unsigned), so subtract kOffset * sum(x).
         std::fill(isum, isum + kGroupRows, -kOffset * xs[b]);
-        dot_block(xq + b * kQBlock, blk + 2 * kGroupRows, isum);
+        dot_block(xq + b * kQBlock, blk, isum);
         for (int r = 0; r < kGroupRows; ++r) {
           acc[r] = std::fma(float(isum[r]), scale_at(blk, r) * xd[b], acc[r]);
         }
@@ -47,11 +55,11 @@ void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* con
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
-  q_tile<128, 2 * kGroupRows + kGroupRows * kQBlock>(
-      a, m0, mr, groups, ng, out, ld, [](const int8_t* x, const uint8_t* q, int32_t* isum) {
+  q_tile<128, WeightFormat::Q8_0>(
+      a, m0, mr, groups, ng, out, ld, [](const int8_t* x, const uint8_t* blk, int32_t* isum) {
         for (int j = 0; j < 8; ++j) {
           for (int r = 0; r < kGroupRows; ++r) {
-            for (int i = 0; i < 4; ++i) isum[r] += int32_t(x[4 * j + i]) * q[j * 64 + r * 4 + i];
+            for (int i = 0; i < 4; ++i) isum[r] += int32_t(x[4 * j + i]) * blk[rows16_quant_offset(r, 4 * j + i)];
           }
         }
       });
@@ -59,12 +67,12 @@ void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* co
 
 void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
-  q_tile<8, 2 * kGroupRows + kGroupRows * kQBlock / 2>(
-      a, m0, mr, groups, ng, out, ld, [](const int8_t* x, const uint8_t* q, int32_t* isum) {
+  q_tile<8, WeightFormat::Q4_0>(
+      a, m0, mr, groups, ng, out, ld, [](const int8_t* x, const uint8_t* blk, int32_t* isum) {
         for (int j = 0; j < 4; ++j) {
           for (int r = 0; r < kGroupRows; ++r) {
             for (int i = 0; i < 4; ++i) {
-              const uint8_t byte = q[j * 64 + r * 4 + i];
+              const uint8_t byte = blk[rows16_quant_offset(r, 4 * j + i)];
               isum[r] += int32_t(x[4 * j + i]) * (byte & 0xF) +
                          int32_t(x[16 + 4 * j + i]) * (byte >> 4);
             }
@@ -95,13 +103,12 @@ void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* 
   for (int m = 0; m < mr; ++m) {
     const float* x = a.x + (m0 + m) * K;
     for (int g = 0; g < ng; ++g) {
-      const uint16_t* w = reinterpret_cast<const uint16_t*>(groups[g]);
       float acc[kGroupRows] = {};
       for (int64_t p = 0; p < pairs; ++p) {
         const float x0 = x[2 * p], x1 = 2 * p + 1 < K ? x[2 * p + 1] : 0.0f;
         for (int r = 0; r < kGroupRows; ++r) {
-          acc[r] += x0 * bf16_to_f32(w[(p * kGroupRows + r) * 2]);
-          acc[r] += x1 * bf16_to_f32(w[(p * kGroupRows + r) * 2 + 1]);
+          acc[r] += x0 * bf16_at(groups[g], p, r, 0);
+          acc[r] += x1 * bf16_at(groups[g], p, r, 1);
         }
       }
       std::copy(acc, acc + kGroupRows, out + m * ld + g * kGroupRows);

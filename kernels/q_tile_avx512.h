@@ -29,7 +29,7 @@ inline __m512i broadcast4(const int8_t* p) {
 template <class Dot, bool kQ4, int MR, int NG>
 void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const* groups,
                   float* out, int64_t ld) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : Dot::q8_offset;
   const int64_t blocks = a.blocks, x_stride = blocks * kQBlock;
   // Plain pointers advanced per block (row m at + m * stride): arrays of row pointers make GCC
@@ -80,7 +80,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       for (int j = 0; j < 4; ++j) {
         __m512i wlo[NG], whi16[NG];
         for (int g = 0; g < NG; ++g) {
-          const __m512i packed = _mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64);
+          const __m512i packed = _mm512_loadu_si512(blk[g] + rows16_chunk_offset(j));
           wlo[g] = _mm512_and_si512(packed, low4);
           whi16[g] = Dot::kWholeBytes ? _mm512_andnot_si512(low4, packed)
                                       : _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
@@ -104,7 +104,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       for (int j = 0; j < 8; ++j) {
         __m512i w[NG];
         for (int g = 0; g < NG; ++g) {
-          w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + 2 * kGroupRows + j * 64));
+          w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + rows16_chunk_offset(j)));
         }
         for (int m = 0; m < MR; ++m) {
           const __m512i x = broadcast4(xq + m * x_stride + 4 * j);
@@ -114,7 +114,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
     }
     __m512 wscale[NG];
     for (int g = 0; g < NG; ++g) {
-      wscale[g] = _mm512_cvtph_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk[g])));
+      wscale[g] = _mm512_cvtph_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk[g] + rows16_scale_offset(0))));
     }
     for (int m = 0; m < MR; ++m) {
       const __m512 xscale = _mm512_set1_ps(xd[m * blocks]);

@@ -1,7 +1,6 @@
 #include "runtime/model/linear.h"
 
 #include <algorithm>
-#include <cstring>
 #include <vector>
 
 #include "kernels/ops.h"
@@ -155,56 +154,6 @@ void Linear::run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, 
 
 uint64_t Linear::weight_bytes() const {
   return packed() ? packed_.bytes() : uint64_t(out_) * uint64_t(in_) * sizeof(float);
-}
-
-void dequantize_packed_row(const kernels::PackedWeight& w, int64_t row, float* out) {
-  using kernels::kGroupRows;
-  using kernels::kQBlock;
-  if (row < 0 || row >= w.rows()) throw Error("packed row " + std::to_string(row) + " is out of range");
-  const int64_t K = w.cols();
-  const int64_t r = row % kGroupRows;
-  const uint8_t* grp = w.group(row / kGroupRows);
-  // Byte positions follow the rows16 layout of kernels/formats.h.
-  switch (w.format()) {
-    case kernels::WeightFormat::F32:
-      for (int64_t k = 0; k < K; ++k) {
-        std::memcpy(out + k, grp + (k * kGroupRows + r) * 4, 4);
-      }
-      break;
-    case kernels::WeightFormat::BF16:
-      for (int64_t k = 0; k < K; ++k) {
-        uint16_t h;
-        std::memcpy(&h, grp + ((k / 2) * kGroupRows * 2 + r * 2 + k % 2) * 2, 2);
-        out[k] = kernels::bf16_to_f32(h);
-      }
-      break;
-    case kernels::WeightFormat::Q8_0:
-      for (int64_t b = 0; b < kernels::q_blocks(K); ++b) {
-        const uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock);
-        uint16_t h;
-        std::memcpy(&h, blk + r * 2, 2);
-        const float d = kernels::f16_to_f32(h);
-        for (int64_t i = 0; i < kQBlock && b * kQBlock + i < K; ++i) {
-          const uint8_t q = blk[kGroupRows * 2 + (i / 4) * 64 + r * 4 + i % 4];
-          out[b * kQBlock + i] = float(int(q) - 128) * d;
-        }
-      }
-      break;
-    case kernels::WeightFormat::Q4_0:
-      for (int64_t b = 0; b < kernels::q_blocks(K); ++b) {
-        const uint8_t* blk = grp + b * (kGroupRows * 2 + kGroupRows * kQBlock / 2);
-        uint16_t h;
-        std::memcpy(&h, blk + r * 2, 2);
-        const float d = kernels::f16_to_f32(h);
-        for (int64_t j = 0; j < 16; ++j) {
-          const uint8_t byte = blk[kGroupRows * 2 + (j / 4) * 64 + r * 4 + j % 4];
-          const int64_t k_lo = b * kQBlock + j, k_hi = k_lo + 16;
-          if (k_lo < K) out[k_lo] = float(int(byte & 0xF) - 8) * d;
-          if (k_hi < K) out[k_hi] = float(int(byte >> 4) - 8) * d;
-        }
-      }
-      break;
-  }
 }
 
 }  // namespace taihri

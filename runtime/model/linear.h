@@ -80,7 +80,4 @@ class Linear {
   int64_t out_ = 0, in_ = 0;
 };
 
-// Row `row` of a rows16 packed matrix in f32 (the token embedding, gathered per token).
-void dequantize_packed_row(const kernels::PackedWeight& w, int64_t row, float* out);
-
 }  // namespace taihri

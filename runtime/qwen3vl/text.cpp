@@ -105,7 +105,7 @@ uint64_t TextSession::decode_weight_bytes() const {
 void TextSession::embed(int64_t id, float* out) const {
   const int64_t d = config_.hidden_size;
   if (embed_packed_) {
-    dequantize_packed_row(*embed_packed_, id, out);
+    embed_packed_->dequantize_row(id, out);
   } else {
     std::copy_n(embed_tokens_ + id * d, d, out);
   }

@@ -83,7 +83,10 @@ TEST(Formats, Q4RoundTripErrorLimits) {
 TEST(Formats, PackedSizes) {
   EXPECT_EQ(packed_bytes(WeightFormat::Q8_0, kLayoutRowMajor, 0, 3, 33), 3u * 2 * 34);
   EXPECT_EQ(packed_bytes(WeightFormat::Q4_0, kLayoutRowMajor, 0, 3, 64), 3u * 2 * 18);
-  EXPECT_EQ(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 16, 17, 33), 2u * 2 * (32 + 512));
+  EXPECT_EQ(rows16_block_bytes(WeightFormat::Q8_0), 32 + 512);
+  EXPECT_EQ(rows16_block_bytes(WeightFormat::Q4_0), 32 + 256);
+  EXPECT_EQ(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 16, 17, 33),
+            2u * 2 * uint64_t(rows16_block_bytes(WeightFormat::Q8_0)));
   EXPECT_EQ(packed_bytes(WeightFormat::Q4_0, kLayoutRows16, 16, 16, 32), 32u + 256);
   EXPECT_EQ(packed_bytes(WeightFormat::BF16, kLayoutRows16, 16, 1, 3), 2u * 16 * 4);
   EXPECT_EQ(packed_bytes(WeightFormat::F32, kLayoutRows16, 16, 20, 3), 2u * 3 * 16 * 4);

@@ -77,12 +77,12 @@ TEST_P(PackedRow, MatchesUnpackedRows) {
   }
   std::vector<float> row(static_cast<size_t>(K));
   for (int64_t r = 0; r < N; ++r) {
-    dequantize_packed_row(packed, r, row.data());
+    packed.dequantize_row(r, row.data());
     for (int64_t k = 0; k < K; ++k) {
       ASSERT_EQ(row[size_t(k)], expected[size_t(r * K + k)]) << "row " << r << " col " << k;
     }
   }
-  EXPECT_THROW(dequantize_packed_row(packed, N, row.data()), Error);
+  EXPECT_THROW(packed.dequantize_row(N, row.data()), Error);
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, PackedRow,
