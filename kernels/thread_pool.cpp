@@ -65,7 +65,17 @@ void ThreadPool::work_on(uint32_t generation) {
     // claim below fails instead of taking that job's task through this job's word.
     if (task >= job_n_.load(std::memory_order_acquire)) break;
     if (!claim_.compare_exchange_weak(c, c + 1, std::memory_order_acq_rel)) continue;
-    job_fn_(job_ctx_, task);
+    // An exception must not leave a thread of the pool (that terminates the process): it is kept
+    // for run() to rethrow, and the task still counts as done so that run() can return.
+    if (!failed_.load(std::memory_order_relaxed)) {
+      try {
+        job_fn_(job_ctx_, task);
+      } catch (...) {
+        std::lock_guard lock(error_mu_);
+        if (!error_) error_ = std::current_exception();
+        failed_.store(true, std::memory_order_relaxed);
+      }
+    }
     done_.fetch_add(1, std::memory_order_release);
     c = claim_.load(std::memory_order_acquire);
   }
@@ -108,6 +118,7 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
   job_ctx_ = ctx;
   job_n_.store(n, std::memory_order_release);
   done_.store(0, std::memory_order_relaxed);
+  failed_.store(false, std::memory_order_relaxed);
   claim_.store(uint64_t(generation) << 32, std::memory_order_release);
   generation_.store(generation, std::memory_order_release);
   generation_.notify_all();
@@ -118,6 +129,8 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
     if (spin < kSpinIterations) cpu_relax();
     else std::this_thread::yield();
   }
+  // Every task has counted itself done, so no thread touches error_ any more.
+  if (failed_.load(std::memory_order_relaxed)) std::rethrow_exception(std::exchange(error_, nullptr));
 }
 
 }  // namespace taihri::kernels

@@ -7,6 +7,8 @@
 
 #include <atomic>
 #include <cstdint>
+#include <exception>
+#include <mutex>
 #include <thread>
 #include <type_traits>
 #include <vector>
@@ -28,6 +30,8 @@ class ThreadPool {
 
   // Calls fn(task) once for every task in [0, n) (n < 2^32 - 1, else taihri::Error) and returns
   // when all have finished. Called from inside a task it runs the tasks serially on that thread.
+  // If a task throws, tasks not yet started are skipped and the first exception is rethrown here
+  // once no thread is inside a task of the call; the pool stays usable.
   template <class Fn>
   void parallel_for(int64_t n, Fn&& fn) {
     using F = std::remove_reference_t<Fn>;
@@ -52,6 +56,10 @@ class ThreadPool {
   std::atomic<int64_t> job_n_{0};
   std::atomic<uint64_t> claim_{0};
   std::atomic<int64_t> done_{0};
+  // The first exception a task of the job threw; failed_ tells the others to skip their tasks.
+  std::atomic<bool> failed_{false};
+  std::mutex error_mu_;
+  std::exception_ptr error_;
   std::atomic<uint32_t> generation_{0};
   std::atomic<bool> stop_{false};
 };

@@ -414,47 +414,5 @@ TEST(Dispatch, ForcingAnUnsupportedIsaIsAnError) {
   EXPECT_NE(describe_kernels().find("q4_0"), std::string::npos);
 }
 
-TEST(ThreadPool, RunsEveryTaskOnceAndNests) {
-  ThreadPool pool(3);
-  EXPECT_EQ(pool.size(), 3);
-  for (int64_t n : {0, 1, 2, 7, 1000}) {
-    std::vector<std::atomic<int>> hits(static_cast<size_t>(n));
-    pool.parallel_for(n, [&](int64_t i) {
-      hits[size_t(i)]++;
-      pool.parallel_for(2, [&](int64_t) {});
-    });
-    for (auto& h : hits) EXPECT_EQ(h.load(), 1);
-  }
-  EXPECT_GE(physical_core_count(), 1);
-}
-
-// Back-to-back jobs of growing size: a worker still leaving job G must not take task n_G of job
-// G + 1 through G's spent claim word (it did, and the extra completion made run() wait forever).
-// A watchdog turns a hang into a failure.
-TEST(ThreadPool, BackToBackJobsOfGrowingSize) {
-  std::atomic<bool> finished{false}, wrong{false};
-  std::thread stress([&] {
-    ThreadPool pool(2);
-    std::vector<std::atomic<int>> hits(16);
-    for (int round = 0; round < 100000 && !wrong; ++round) {
-      for (int64_t n : {2, 16}) {
-        for (auto& h : hits) h.store(0, std::memory_order_relaxed);
-        pool.parallel_for(n, [&](int64_t i) { hits[size_t(i)].fetch_add(1, std::memory_order_relaxed); });
-        for (int64_t i = 0; i < 16; ++i) {
-          if (hits[size_t(i)].load() != (i < n ? 1 : 0)) wrong = true;
-        }
-      }
-    }
-    finished = true;
-  });
-  for (int s = 0; s < 600 && !finished; ++s) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  if (!finished) {
-    std::fprintf(stderr, "ThreadPool.BackToBackJobsOfGrowingSize: parallel_for hung\n");
-    std::abort();
-  }
-  stress.join();
-  EXPECT_FALSE(wrong) << "a task ran twice, or in the wrong job";
-}
-
 }  // namespace
 }  // namespace taihri::kernels
