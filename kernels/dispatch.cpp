@@ -15,19 +15,40 @@ namespace {
 constexpr Isa kAllIsas[] = {Isa::Generic, Isa::Avx2,  Isa::Avx512,  Isa::Avx512Vnni,
                             Isa::Avx512Bf16, Isa::Neon, Isa::Dotprod, Isa::I8mm};
 
+// The element type of a format's activations as the kernels of the table read them.
+const char* activation_type(WeightFormat f, const KernelTable& t) {
+  switch (f) {
+    case WeightFormat::Q8_0:
+    case WeightFormat::Q4_0: return "q8_0";
+    case WeightFormat::BF16: return t.bf16_wants_bf16_activations ? "bf16" : "f32";
+    case WeightFormat::F32: return "f32";
+  }
+  return "?";
+}
+
+// The grammar of kernels/README.md: <weights>_<activations>_<gemv|gemm>_<rows>x<cols>__<isa>.
+std::string tile_kernel_name(WeightFormat f, const KernelTable& t, const char* kind, const TileKernel& k) {
+  return std::string(format_name(f)) + "_" + activation_type(f, t) + "_" + kind + "_" +
+         std::to_string(k.tile.rows) + "x" + std::to_string(k.tile.cols) + "__" + isa_name(k.isa);
+}
+
 KernelTable make_table(Isa isa) {
   KernelTable t;
   t.isa = isa;
-  auto set = [&](WeightFormat f, TileFn fn, const char* name) {
-    t.tile[int(f)] = fn;
-    t.tile_name[int(f)] = name;
+  // One tile function per format and ISA file serves both entries, with its two register tiles.
+  auto set = [&](WeightFormat f, Isa from, TileFn fn, TileShape gemv, TileShape gemm) {
+    t.gemv[int(f)] = {fn, gemv, from, {}};
+    t.gemm[int(f)] = {fn, gemm, from, {}};
   };
-  set(WeightFormat::F32, generic::f32_tile, "generic");
-  set(WeightFormat::BF16, generic::bf16_tile, "generic");
-  set(WeightFormat::Q8_0, generic::q8_tile, "generic");
-  set(WeightFormat::Q4_0, generic::q4_tile, "generic");
-  t.quantize = generic::quantize_rows;
-  t.quantize_name = "generic";
+  auto set_quantize = [&](Isa from, QuantizeFn fn) {
+    t.quantize = fn;
+    t.quantize_name = std::string("f32_q8_0_quantize__") + isa_name(from);
+  };
+  set(WeightFormat::F32, Isa::Generic, generic::f32_tile, generic::f32_gemv_tile, generic::f32_gemm_tile);
+  set(WeightFormat::BF16, Isa::Generic, generic::bf16_tile, generic::bf16_gemv_tile, generic::bf16_gemm_tile);
+  set(WeightFormat::Q8_0, Isa::Generic, generic::q8_tile, generic::q8_gemv_tile, generic::q8_gemm_tile);
+  set(WeightFormat::Q4_0, Isa::Generic, generic::q4_tile, generic::q4_gemv_tile, generic::q4_gemm_tile);
+  set_quantize(Isa::Generic, generic::quantize_rows);
   t.ops.name = "generic";
   t.ops.matmul_f32 = matmul_f32_generic;
   t.ops.matmul_bf16w = matmul_bf16w_generic;
@@ -45,50 +66,54 @@ KernelTable make_table(Isa isa) {
   t.ops.f32_to_f16_row = f32_to_f16_row_generic;
 #if defined(__x86_64__)
   if (isa >= Isa::Avx2 && isa <= Isa::Avx512Bf16) {
-    set(WeightFormat::F32, avx2::f32_tile, "avx2 fma 4x16");
-    set(WeightFormat::BF16, avx2::bf16_tile, "avx2 bf16->f32 fma 4x16");
-    set(WeightFormat::Q8_0, avx2::q8_tile, "avx2 maddubs (sign trick) 2x8");
-    set(WeightFormat::Q4_0, avx2::q4_tile, "avx2 maddubs 2x8");
-    t.quantize = avx2::quantize_rows;
-    t.quantize_name = "avx2";
+    set(WeightFormat::F32, Isa::Avx2, avx2::f32_tile, avx2::f32_gemv_tile, avx2::f32_gemm_tile);
+    set(WeightFormat::BF16, Isa::Avx2, avx2::bf16_tile, avx2::bf16_gemv_tile, avx2::bf16_gemm_tile);
+    set(WeightFormat::Q8_0, Isa::Avx2, avx2::q8_tile, avx2::q8_gemv_tile, avx2::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::Avx2, avx2::q4_tile, avx2::q4_gemv_tile, avx2::q4_gemm_tile);
+    set_quantize(Isa::Avx2, avx2::quantize_rows);
     t.ops = avx2::ops_table();
   }
   if (isa >= Isa::Avx512 && isa <= Isa::Avx512Bf16) {
-    set(WeightFormat::F32, avx512::f32_tile, "avx512 fma 4x32");
-    set(WeightFormat::BF16, avx512::bf16_tile, "avx512 bf16->f32 fma 4x32");
-    set(WeightFormat::Q8_0, avx512::q8_tile, "avx512bw maddubs (sign trick) 4x32");
-    set(WeightFormat::Q4_0, avx512::q4_tile, "avx512bw maddubs 4x32");
-    t.quantize = avx512::quantize_rows;
-    t.quantize_name = "avx512";
+    set(WeightFormat::F32, Isa::Avx512, avx512::f32_tile, avx512::f32_gemv_tile, avx512::f32_gemm_tile);
+    set(WeightFormat::BF16, Isa::Avx512, avx512::bf16_tile, avx512::bf16_gemv_tile, avx512::bf16_gemm_tile);
+    set(WeightFormat::Q8_0, Isa::Avx512, avx512::q8_tile, avx512::q8_gemv_tile, avx512::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::Avx512, avx512::q4_tile, avx512::q4_gemv_tile, avx512::q4_gemm_tile);
+    set_quantize(Isa::Avx512, avx512::quantize_rows);
     t.ops = avx512::ops_table();
   }
   if (isa >= Isa::Avx512Vnni && isa <= Isa::Avx512Bf16) {
-    set(WeightFormat::Q8_0, avx512vnni::q8_tile, "avx512vnni vpdpbusd 4x32");
-    set(WeightFormat::Q4_0, avx512vnni::q4_tile, "avx512vnni vpdpbusd 4x32");
+    set(WeightFormat::Q8_0, Isa::Avx512Vnni, avx512vnni::q8_tile, avx512vnni::q8_gemv_tile,
+        avx512vnni::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::Avx512Vnni, avx512vnni::q4_tile, avx512vnni::q4_gemv_tile,
+        avx512vnni::q4_gemm_tile);
   }
   if (isa == Isa::Avx512Bf16) {
-    set(WeightFormat::BF16, avx512bf16::bf16_tile, "avx512bf16 vdpbf16ps 4x32 (bf16 activations)");
+    set(WeightFormat::BF16, Isa::Avx512Bf16, avx512bf16::bf16_tile, avx512bf16::bf16_gemv_tile,
+        avx512bf16::bf16_gemm_tile);
     t.bf16_wants_bf16_activations = true;
   }
 #elif defined(__aarch64__)
   if (isa >= Isa::Neon && isa <= Isa::I8mm) {
-    set(WeightFormat::F32, neon::f32_tile, "neon fmla 2x16");
-    set(WeightFormat::BF16, neon::bf16_tile, "neon bf16->f32 fmla 2x16");
-    set(WeightFormat::Q8_0, neon::q8_tile, "neon smull+sadalp 2x16");
-    set(WeightFormat::Q4_0, neon::q4_tile, "neon smull+sadalp 2x16");
-    t.quantize = neon::quantize_rows;
-    t.quantize_name = "neon";
+    set(WeightFormat::F32, Isa::Neon, neon::f32_tile, neon::f32_gemv_tile, neon::f32_gemm_tile);
+    set(WeightFormat::BF16, Isa::Neon, neon::bf16_tile, neon::bf16_gemv_tile, neon::bf16_gemm_tile);
+    set(WeightFormat::Q8_0, Isa::Neon, neon::q8_tile, neon::q8_gemv_tile, neon::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::Neon, neon::q4_tile, neon::q4_gemv_tile, neon::q4_gemm_tile);
+    set_quantize(Isa::Neon, neon::quantize_rows);
     t.ops = neon::ops_table();
   }
   if (isa >= Isa::Dotprod && isa <= Isa::I8mm) {
-    set(WeightFormat::Q8_0, dotprod::q8_tile, "dotprod sdot 2x16");
-    set(WeightFormat::Q4_0, dotprod::q4_tile, "dotprod sdot 2x16");
+    set(WeightFormat::Q8_0, Isa::Dotprod, dotprod::q8_tile, dotprod::q8_gemv_tile, dotprod::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::Dotprod, dotprod::q4_tile, dotprod::q4_gemv_tile, dotprod::q4_gemm_tile);
   }
   if (isa == Isa::I8mm) {
-    set(WeightFormat::Q8_0, i8mm::q8_tile, "i8mm smmla 2x16");
-    set(WeightFormat::Q4_0, i8mm::q4_tile, "i8mm smmla 2x16");
+    set(WeightFormat::Q8_0, Isa::I8mm, i8mm::q8_tile, i8mm::q8_gemv_tile, i8mm::q8_gemm_tile);
+    set(WeightFormat::Q4_0, Isa::I8mm, i8mm::q4_tile, i8mm::q4_gemv_tile, i8mm::q4_gemm_tile);
   }
 #endif
+  for (int f = 0; f < 4; ++f) {
+    t.gemv[f].name = tile_kernel_name(WeightFormat(f), t, "gemv", t.gemv[f]);
+    t.gemm[f].name = tile_kernel_name(WeightFormat(f), t, "gemm", t.gemm[f]);
+  }
   return t;
 }
 
@@ -205,7 +230,7 @@ std::string describe_kernels() {
                   describe(cpu_features()) + ")";
   for (WeightFormat f : {WeightFormat::F32, WeightFormat::BF16, WeightFormat::Q8_0,
                          WeightFormat::Q4_0}) {
-    s += std::string("\n  matmul ") + format_name(f) + ": " + t.tile_name[int(f)];
+    s += std::string("\n  matmul ") + format_name(f) + ": " + t.gemv[int(f)].name + ", " + t.gemm[int(f)].name;
   }
   s += std::string("\n  activation quantization: ") + t.quantize_name;
   s += std::string("\n  f32 ops (norms, activations, softmax, rope, attention): ") + t.ops.name;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
@@ -36,14 +37,31 @@ using TileFn = void (*)(const PreparedActivations& a, int64_t m0, int mr,
 using QuantizeFn = void (*)(const float* x, int64_t rows, int64_t K, int8_t* q, float* d,
                             int32_t* sum);
 
+// The register tile of a kernel: the activation rows and output columns it keeps in registers
+// over one pass of K. Each ISA file states its tiles beside its kernels; the names carry them.
+struct TileShape {
+  int rows = 0, cols = 0;
+};
+
+// One matmul entry: the function and where it comes from, named as kernels/README.md describes
+// (`q4_0_q8_0_gemm_4x32__avx512vnni`).
+struct TileKernel {
+  TileFn fn = nullptr;
+  TileShape tile;
+  Isa isa = Isa::Generic;  // of the file the function is in (a level at or below the table's)
+  std::string name;
+};
+
 struct KernelTable {
   Isa isa = Isa::Generic;
-  TileFn tile[4] = {};  // indexed by WeightFormat
-  const char* tile_name[4] = {};
+  // Indexed by WeightFormat: GEMV serves tiles of one activation row (decode), GEMM the others.
+  TileKernel gemv[4], gemm[4];
   QuantizeFn quantize = nullptr;
-  const char* quantize_name = nullptr;
+  std::string quantize_name;
   bool bf16_wants_bf16_activations = false;
   OpsTable ops;
+
+  TileFn tile(WeightFormat f, int mr) const { return (mr == 1 ? gemv : gemm)[int(f)].fn; }
 };
 
 const KernelTable& active_kernels();
@@ -72,45 +90,30 @@ inline void with_tile_shape(int mr, int ng, Fn&& fn) {
   else rows.template operator()<1>();
 }
 
+// A tile function of an ISA file with its GEMV and GEMM register tiles (`q8` declares q8_tile,
+// q8_gemv_tile and q8_gemm_tile); the function serves both, choosing its shape from `mr`.
+#define TAIHRI_TILE_KERNEL(format)                                                                \
+  void format##_tile(const PreparedActivations& a, int64_t m0, int mr,                            \
+                     const uint8_t* const* groups, int ng, float* out, int64_t ld);               \
+  extern const TileShape format##_gemv_tile, format##_gemm_tile;
+
 #define TAIHRI_KERNEL_EXPORTS                                                                     \
-  void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,    \
-               int ng, float* out, int64_t ld);                                                   \
-  void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,    \
-               int ng, float* out, int64_t ld);                                                   \
-  void f32_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,   \
-                int ng, float* out, int64_t ld);                                                  \
-  void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,  \
-                 int ng, float* out, int64_t ld);                                                 \
+  TAIHRI_TILE_KERNEL(q8)                                                                          \
+  TAIHRI_TILE_KERNEL(q4)                                                                          \
+  TAIHRI_TILE_KERNEL(f32)                                                                         \
+  TAIHRI_TILE_KERNEL(bf16)                                                                        \
   void quantize_rows(const float* x, int64_t rows, int64_t K, int8_t* q, float* d, int32_t* sum);
 
 namespace generic { TAIHRI_KERNEL_EXPORTS }
 #if defined(__x86_64__)
 namespace avx2 { TAIHRI_KERNEL_EXPORTS }
 namespace avx512 { TAIHRI_KERNEL_EXPORTS }
-namespace avx512vnni {
-void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-}  // namespace avx512vnni
-namespace avx512bf16 {
-void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-               int ng, float* out, int64_t ld);
-}  // namespace avx512bf16
+namespace avx512vnni { TAIHRI_TILE_KERNEL(q8) TAIHRI_TILE_KERNEL(q4) }
+namespace avx512bf16 { TAIHRI_TILE_KERNEL(bf16) }
 #elif defined(__aarch64__)
 namespace neon { TAIHRI_KERNEL_EXPORTS }
-namespace dotprod {
-void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-}  // namespace dotprod
-namespace i8mm {
-void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-void q4_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
-             int ng, float* out, int64_t ld);
-}  // namespace i8mm
+namespace dotprod { TAIHRI_TILE_KERNEL(q8) TAIHRI_TILE_KERNEL(q4) }
+namespace i8mm { TAIHRI_TILE_KERNEL(q8) TAIHRI_TILE_KERNEL(q4) }
 #endif
 
 }  // namespace taihri::kernels

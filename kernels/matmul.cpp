@@ -155,7 +155,7 @@ Plan plan_product(const Product& p, int64_t M, int threads) {
 }
 
 void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, int64_t task_id) {
-  const TileFn tile = active_kernels().tile[int(p.w->format())];
+  const KernelTable& table = active_kernels();
   const PackedWeight& w = *p.w;
   const PackedWeight& up = p.up ? *p.up : w;
   const Epilogue& ep = p.ep;
@@ -172,6 +172,7 @@ void run_task(const PreparedActivations& a, const Product& p, const Plan& plan, 
   alignas(64) float buf[kTileRows * kTileGroups * kGroupRows + kGemvGroups * kGroupRows];
   for (int64_t m0 = m_begin; m0 < m_end; m0 += kTileRows) {
     const int mr = int(std::min<int64_t>(kTileRows, m_end - m0));
+    const TileFn tile = table.tile(w.format(), mr);
     const int slots = (mr == 1 ? kGemvGroups : kTileGroups) / per_unit;
     const int64_t ld = slots * per_unit * kGroupRows;
     // A GEMV tile gives each slot its own contiguous run of units, so each of its weight streams
@@ -316,7 +317,7 @@ void run_row_groups(const PreparedActivations& a, const PackedWeight& w, std::sp
                   std::to_string(total) + " groups");
     }
   }
-  const TileFn tile = active_kernels().tile[int(w.format())];
+  const KernelTable& table = active_kernels();
   const int64_t M = a.rows, n = int64_t(groups.size()), ld = n * kGroupRows;
   const int width = M == 1 ? kGemvGroups : kTileGroups;
   const int64_t chunks = (n + width - 1) / width;
@@ -327,6 +328,7 @@ void run_row_groups(const PreparedActivations& a, const PackedWeight& w, std::sp
     for (int i = 0; i < ng; ++i) ptrs[i] = w.group(groups[size_t(i0 + i)]);
     for (int64_t m0 = 0; m0 < M; m0 += kTileRows) {
       const int mr = int(std::min<int64_t>(kTileRows, M - m0));
+      const TileFn tile = table.tile(w.format(), mr);
       if (mr == 1 || ng <= kTileGroups) {
         tile(a, m0, mr, ptrs, ng, y + m0 * ld + i0 * kGroupRows, ld);
       } else {

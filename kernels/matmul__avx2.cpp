@@ -11,6 +11,8 @@
 namespace taihri::kernels::avx2 {
 namespace {
 
+constexpr int kQRows = 2;  // activation rows of a q8_0/q4_0 register tile
+
 __m256i broadcast4(const int8_t* p) {
   int32_t v;
   std::memcpy(&v, p, 4);
@@ -22,7 +24,7 @@ __m256i add_dot(__m256i acc, __m256i w_unsigned, __m256i x_signed) {
   return _mm256_add_epi32(acc, _mm256_madd_epi16(pairs, _mm256_set1_epi16(1)));
 }
 
-// One group (both halves) against MR <= 2 activation rows; 16 ymm registers allow no more.
+// One group (both halves) against MR <= kQRows activation rows; 16 ymm registers allow no more.
 // q8 weights are re-signed and multiplied as |x| * (sign(x) w) so the int16 pair sums of
 // vpmaddubsw cannot saturate (see matmul__avx512.cpp); the q4 nibbles need no such care.
 template <bool kQ4, int MR>
@@ -92,9 +94,9 @@ template <bool kQ4>
 void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
             float* out, int64_t ld) {
   for (int g = 0; g < ng; ++g) {
-    for (int m = 0; m < mr; m += 2) {
+    for (int m = 0; m < mr; m += kQRows) {
       float* o = out + m * ld + g * kGroupRows;
-      if (mr - m >= 2) q_group<kQ4, 2>(a, m0 + m, groups[g], o, ld);
+      if (mr - m >= kQRows) q_group<kQ4, kQRows>(a, m0 + m, groups[g], o, ld);
       else q_group<kQ4, 1>(a, m0 + m, groups[g], o, ld);
     }
   }
@@ -151,6 +153,12 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
 }
 
 }  // namespace
+
+// q8_0/q4_0: kQRows rows by one group; f32/bf16: up to kTileRows rows by one group.
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape f32_gemv_tile{1, kGroupRows}, f32_gemm_tile{kTileRows, kGroupRows};
+constexpr TileShape bf16_gemv_tile{1, kGroupRows}, bf16_gemm_tile{kTileRows, kGroupRows};
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {

@@ -93,6 +93,13 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
 
 }  // namespace
 
+// with_tile_shape's widest shapes: up to kTileRows rows by kTileGroups groups, one row by
+// kGemvGroups groups.
+constexpr TileShape q8_gemv_tile{1, kGemvGroups * kGroupRows}, q8_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGemvGroups * kGroupRows}, q4_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+constexpr TileShape f32_gemv_tile{1, kGemvGroups * kGroupRows}, f32_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+constexpr TileShape bf16_gemv_tile{1, kGemvGroups * kGroupRows}, bf16_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
   q_tile<BwDot, false>(a, m0, mr, groups, ng, out, ld);

@@ -32,6 +32,10 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
 
 }  // namespace
 
+// with_tile_shape's widest shapes: up to kTileRows rows by kTileGroups groups, one row by
+// kGemvGroups groups.
+constexpr TileShape bf16_gemv_tile{1, kGemvGroups * kGroupRows}, bf16_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+
 void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
                int ng, float* out, int64_t ld) {
   with_tile_shape(mr, ng, [&]<int MR, int NG>() { bf16_tile_fixed<MR, NG>(a, m0, groups, out, ld); });

@@ -15,6 +15,11 @@ struct VnniDot {
 
 }  // namespace
 
+// with_tile_shape's widest shapes: up to kTileRows rows by kTileGroups groups, one row by
+// kGemvGroups groups.
+constexpr TileShape q8_gemv_tile{1, kGemvGroups * kGroupRows}, q8_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGemvGroups * kGroupRows}, q4_gemm_tile{kTileRows, kTileGroups * kGroupRows};
+
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
   q_tile<VnniDot, false>(a, m0, mr, groups, ng, out, ld);

@@ -9,6 +9,8 @@
 namespace taihri::kernels::dotprod {
 namespace {
 
+constexpr int kQRows = 2;  // activation rows of a register tile
+
 int8x16_t broadcast4(const int8_t* p) {
   int32_t v;
   std::memcpy(&v, p, 4);
@@ -84,15 +86,18 @@ template <bool kQ4>
 void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
             float* out, int64_t ld) {
   for (int g = 0; g < ng; ++g) {
-    for (int m = 0; m < mr; m += 2) {
+    for (int m = 0; m < mr; m += kQRows) {
       float* o = out + m * ld + g * kGroupRows;
-      if (mr - m >= 2) q_group<kQ4, 2>(a, m0 + m, groups[g], o, ld);
+      if (mr - m >= kQRows) q_group<kQ4, kQRows>(a, m0 + m, groups[g], o, ld);
       else q_group<kQ4, 1>(a, m0 + m, groups[g], o, ld);
     }
   }
 }
 
 }  // namespace
+
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{kQRows, kGroupRows};
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {

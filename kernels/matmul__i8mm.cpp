@@ -95,6 +95,10 @@ void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* con
 
 }  // namespace
 
+// smmla covers two activation rows; a single row is computed twice and stored once.
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{2, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{2, kGroupRows};
+
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
   q_tile<false>(a, m0, mr, groups, ng, out, ld);

@@ -11,6 +11,8 @@
 namespace taihri::kernels::neon {
 namespace {
 
+constexpr int kQRows = 2;  // activation rows of a q8_0/q4_0 register tile
+
 int8x16_t broadcast4(const int8_t* p) {
   int32_t v;
   std::memcpy(&v, p, 4);
@@ -30,7 +32,7 @@ float32x4_t load_scales(const uint8_t* p) {
   return vcvt_f32_f16(vreinterpret_f16_u16(vld1_u16(h)));
 }
 
-// One group against MR <= 2 activation rows (4 quarters x MR int32 and f32 accumulators).
+// One group against MR <= kQRows activation rows (4 quarters x MR int32 and f32 accumulators).
 // q8 weights are re-signed (stored +128), so the q8 sum needs no offset correction.
 template <bool kQ4, int MR>
 void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, float* out, int64_t ld) {
@@ -87,9 +89,9 @@ template <bool kQ4>
 void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
             float* out, int64_t ld) {
   for (int g = 0; g < ng; ++g) {
-    for (int m = 0; m < mr; m += 2) {
+    for (int m = 0; m < mr; m += kQRows) {
       float* o = out + m * ld + g * kGroupRows;
-      if (mr - m >= 2) q_group<kQ4, 2>(a, m0 + m, groups[g], o, ld);
+      if (mr - m >= kQRows) q_group<kQ4, kQRows>(a, m0 + m, groups[g], o, ld);
       else q_group<kQ4, 1>(a, m0 + m, groups[g], o, ld);
     }
   }
@@ -142,6 +144,12 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
 }
 
 }  // namespace
+
+// q8_0/q4_0: kQRows rows by one group; f32/bf16: up to kTileRows rows by one group.
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape f32_gemv_tile{1, kGroupRows}, f32_gemm_tile{kTileRows, kGroupRows};
+constexpr TileShape bf16_gemv_tile{1, kGroupRows}, bf16_gemm_tile{kTileRows, kGroupRows};
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {

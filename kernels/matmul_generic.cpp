@@ -53,6 +53,12 @@ void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* con
 
 }  // namespace
 
+// Every scalar tile computes one activation row against one group of 16 weight rows at a time.
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{1, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{1, kGroupRows};
+constexpr TileShape f32_gemv_tile{1, kGroupRows}, f32_gemm_tile{1, kGroupRows};
+constexpr TileShape bf16_gemv_tile{1, kGroupRows}, bf16_gemm_tile{1, kGroupRows};
+
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
   q_tile<128, WeightFormat::Q8_0>(
