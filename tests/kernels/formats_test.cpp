@@ -1,5 +1,6 @@
 // Weight formats: quantize -> dequantize error limits on Gaussian and heavy-tailed data, the
-// rows16 packing round trip, packed sizes, and the activation quantizer of every ISA.
+// rows16 packing round trip and row reads per format and shape, packed sizes, and the activation
+// quantizer per ISA path and K.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 #include "kernels/ops.h"
 #include "kernels/thread_pool.h"
 #include "taihri/error.h"
+#include "tests/kernels/kernel_cases.h"
 
 namespace taihri::kernels {
 namespace {
@@ -97,69 +99,137 @@ TEST(Formats, PackedSizes) {
   EXPECT_THROW(packed_bytes(WeightFormat::Q8_0, kLayoutRowMajor, 16, 16, 32), Error);
 }
 
-TEST(Formats, Rows16RoundTrip) {
-  const int64_t N = 37, K = 70, blocks = q_blocks(K);
+// The plain row-major bytes of x [N, K] in format f (f32 values, bf16 bits or plain q blocks).
+std::vector<uint8_t> plain_bytes(WeightFormat f, const std::vector<float>& x, int64_t N, int64_t K) {
+  const int64_t blocks = q_blocks(K);
+  std::vector<uint8_t> out;
+  auto append = [&](const void* p, size_t n) {
+    out.insert(out.end(), static_cast<const uint8_t*>(p), static_cast<const uint8_t*>(p) + n);
+  };
+  switch (f) {
+    case WeightFormat::F32: append(x.data(), x.size() * 4); break;
+    case WeightFormat::BF16: {
+      std::vector<uint16_t> plain(x.size());
+      for (size_t i = 0; i < x.size(); ++i) plain[i] = f32_to_bf16(x[i]);
+      append(plain.data(), plain.size() * 2);
+      break;
+    }
+    case WeightFormat::Q8_0: {
+      std::vector<BlockQ8_0> plain(size_t(N * blocks));
+      for (int64_t n = 0; n < N; ++n) quantize_row_q8_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
+      append(plain.data(), plain.size() * sizeof(BlockQ8_0));
+      break;
+    }
+    case WeightFormat::Q4_0: {
+      std::vector<BlockQ4_0> plain(size_t(N * blocks));
+      for (int64_t n = 0; n < N; ++n) quantize_row_q4_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
+      append(plain.data(), plain.size() * sizeof(BlockQ4_0));
+      break;
+    }
+  }
+  return out;
+}
+
+struct PackCase {
+  WeightFormat format;
+  int64_t N, K;
+};
+
+class Rows16 : public ::testing::TestWithParam<PackCase> {};
+
+// pack_rows16 then unpack_rows16 gives the plain bytes back, and each row read from the packed
+// group (dequantize_rows16_row) is the plain row dequantized.
+TEST_P(Rows16, RoundTrip) {
+  const auto& [f, N, K] = GetParam();
   const std::vector<float> x = sample(size_t(N * K), true, 3);
-  std::vector<uint8_t> packed(packed_bytes(WeightFormat::Q8_0, kLayoutRows16, 16, N, K));
-  {
-    std::vector<BlockQ8_0> plain(size_t(N * blocks)), back(plain.size());
-    for (int64_t n = 0; n < N; ++n) quantize_row_q8_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
-    pack_rows16(WeightFormat::Q8_0, plain.data(), N, K, packed.data());
-    unpack_rows16(WeightFormat::Q8_0, packed.data(), N, K, back.data());
-    EXPECT_EQ(0, std::memcmp(plain.data(), back.data(), plain.size() * sizeof(BlockQ8_0)));
-  }
-  {
-    std::vector<BlockQ4_0> plain(size_t(N * blocks)), back(plain.size());
-    for (int64_t n = 0; n < N; ++n) quantize_row_q4_0(&x[size_t(n * K)], K, &plain[size_t(n * blocks)]);
-    packed.resize(packed_bytes(WeightFormat::Q4_0, kLayoutRows16, 16, N, K));
-    pack_rows16(WeightFormat::Q4_0, plain.data(), N, K, packed.data());
-    unpack_rows16(WeightFormat::Q4_0, packed.data(), N, K, back.data());
-    EXPECT_EQ(0, std::memcmp(plain.data(), back.data(), plain.size() * sizeof(BlockQ4_0)));
-  }
-  {
-    std::vector<float> back(x.size());
-    packed.resize(packed_bytes(WeightFormat::F32, kLayoutRows16, 16, N, K));
-    pack_rows16(WeightFormat::F32, x.data(), N, K, packed.data());
-    unpack_rows16(WeightFormat::F32, packed.data(), N, K, back.data());
-    EXPECT_EQ(x, back);
-  }
-  {
-    std::vector<uint16_t> plain(x.size()), back(x.size());
-    for (size_t i = 0; i < x.size(); ++i) plain[i] = f32_to_bf16(x[i]);
-    packed.resize(packed_bytes(WeightFormat::BF16, kLayoutRows16, 16, N, K));
-    pack_rows16(WeightFormat::BF16, plain.data(), N, K, packed.data());
-    unpack_rows16(WeightFormat::BF16, packed.data(), N, K, back.data());
-    EXPECT_EQ(plain, back);
+  const std::vector<uint8_t> plain = plain_bytes(f, x, N, K);
+  std::vector<uint8_t> packed(packed_bytes(f, kLayoutRows16, 16, N, K)), back(plain.size());
+  pack_rows16(f, plain.data(), N, K, packed.data());
+  unpack_rows16(f, packed.data(), N, K, back.data());
+  EXPECT_EQ(plain, back);
+
+  std::vector<float> want(static_cast<size_t>(K)), got(static_cast<size_t>(K));
+  for (int64_t n = 0; n < N; ++n) {
+    const uint8_t* row = plain.data() + size_t(n) * plain.size() / size_t(N);
+    switch (f) {
+      case WeightFormat::F32: std::memcpy(want.data(), row, size_t(K) * 4); break;
+      case WeightFormat::BF16:
+        for (int64_t k = 0; k < K; ++k) {
+          uint16_t h;
+          std::memcpy(&h, row + 2 * k, 2);
+          want[size_t(k)] = bf16_to_f32(h);
+        }
+        break;
+      case WeightFormat::Q8_0: dequantize_row_q8_0(reinterpret_cast<const BlockQ8_0*>(row), K, want.data()); break;
+      case WeightFormat::Q4_0: dequantize_row_q4_0(reinterpret_cast<const BlockQ4_0*>(row), K, want.data()); break;
+    }
+    dequantize_rows16_row(f, packed.data() + uint64_t(n / kGroupRows) * rows16_group_bytes(f, K), K,
+                          n % kGroupRows, got.data());
+    ASSERT_EQ(got, want) << "row " << n;
   }
 }
 
-TEST(ActivationQuantization, EveryIsaMatchesGeneric) {
-  const Isa saved = active_isa();
-  for (int64_t K : {1, 31, 32, 33, 100, 2048}) {
-    const int64_t M = 3;
-    std::vector<float> x = sample(size_t(M * K), true, uint32_t(K));
-    x[0] = 0.0f;
-    if (K >= 64) std::fill(x.begin() + 32, x.begin() + 64, 0.0f);  // an all-zero block
-    set_isa(Isa::Generic);
-    QuantizedActivations ref;
-    ref.quantize(x.data(), M, K);
-    const int64_t blocks = ref.blocks();
-    for (int64_t i = 0; i < M * blocks; ++i) {
-      int32_t s = 0;
-      for (int64_t j = 0; j < kQBlock; ++j) s += ref.q()[i * kQBlock + j];
-      ASSERT_EQ(ref.sums()[i], s);
-    }
-    for (Isa isa : supported_isas()) {
-      set_isa(isa);
-      QuantizedActivations q;
-      q.quantize(x.data(), M, K);
-      ASSERT_EQ(0, std::memcmp(q.q(), ref.q(), size_t(M * blocks * kQBlock))) << isa_name(isa) << " K=" << K;
-      ASSERT_EQ(0, std::memcmp(q.scales(), ref.scales(), size_t(M * blocks) * 4)) << isa_name(isa);
-      ASSERT_EQ(0, std::memcmp(q.sums(), ref.sums(), size_t(M * blocks) * 4)) << isa_name(isa);
-    }
+std::vector<PackCase> pack_cases() {
+  std::vector<PackCase> out;
+  // One row and one k; a full group and block; ragged groups and blocks.
+  for (WeightFormat f : {WeightFormat::F32, WeightFormat::BF16, WeightFormat::Q8_0, WeightFormat::Q4_0}) {
+    for (const auto& [N, K] : {std::pair<int64_t, int64_t>{37, 70}, {1, 1}, {16, 32}, {17, 33}}) out.push_back({f, N, K});
   }
-  set_isa(saved);
+  return out;
 }
+
+INSTANTIATE_TEST_SUITE_P(Formats, Rows16, ::testing::ValuesIn(pack_cases()),
+                         [](const ::testing::TestParamInfo<PackCase>& info) {
+                           return format_label(info.param.format) + "_N" + std::to_string(info.param.N) + "_K" +
+                                  std::to_string(info.param.K);
+                         });
+
+struct QuantizeCase {
+  Isa isa;
+  int64_t K;
+};
+
+class QuantizeRows : public ::testing::TestWithParam<QuantizeCase> {
+ protected:
+  IsaGuard guard_;
+};
+
+TEST_P(QuantizeRows, MatchesGeneric) {
+  const auto& [isa, K] = GetParam();
+  if (!isa_supported(isa)) GTEST_SKIP() << isa_name(isa) << " is not supported here";
+  const int64_t M = 3;
+  std::vector<float> x = sample(size_t(M * K), true, uint32_t(K));
+  x[0] = 0.0f;
+  if (K >= 64) std::fill(x.begin() + 32, x.begin() + 64, 0.0f);  // an all-zero block
+  set_isa(Isa::Generic);
+  QuantizedActivations ref;
+  ref.quantize(x.data(), M, K);
+  const int64_t blocks = ref.blocks();
+  for (int64_t i = 0; i < M * blocks; ++i) {
+    int32_t s = 0;
+    for (int64_t j = 0; j < kQBlock; ++j) s += ref.q()[i * kQBlock + j];
+    ASSERT_EQ(ref.sums()[i], s);
+  }
+  set_isa(isa);
+  QuantizedActivations q;
+  q.quantize(x.data(), M, K);
+  ASSERT_EQ(0, std::memcmp(q.q(), ref.q(), size_t(M * blocks * kQBlock))) << isa_name(isa) << " K=" << K;
+  ASSERT_EQ(0, std::memcmp(q.scales(), ref.scales(), size_t(M * blocks) * 4)) << isa_name(isa);
+  ASSERT_EQ(0, std::memcmp(q.sums(), ref.sums(), size_t(M * blocks) * 4)) << isa_name(isa);
+}
+
+std::vector<QuantizeCase> quantize_cases() {
+  std::vector<QuantizeCase> out;
+  for (Isa isa : architecture_isas()) {
+    for (int64_t K : {1, 31, 32, 33, 100, 2048}) out.push_back({isa, K});
+  }
+  return out;
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryIsa, QuantizeRows, ::testing::ValuesIn(quantize_cases()),
+                         [](const ::testing::TestParamInfo<QuantizeCase>& info) {
+                           return std::string(isa_name(info.param.isa)) + "_K" + std::to_string(info.param.K);
+                         });
 
 // Rows split over a pool give the bytes of one call over all rows, for row counts that leave a
 // ragged last task and for a reused object that shrinks.

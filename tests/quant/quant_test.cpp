@@ -14,11 +14,11 @@
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
 #include "runtime/image/image.h"
-#include "runtime/model/linear.h"
 #include "runtime/qwen3vl/text.h"
 #include "runtime/fixture/verify_fixture.h"
 #include "runtime/model/weights.h"
 #include "taihri/error.h"
+#include "tests/kernels/kernel_cases.h"
 #include "weights_tools/convert.h"
 #include "weights_tools/presets.h"
 #include "weights_tools/storage_policy.h"
@@ -88,7 +88,10 @@ TEST_P(PackedRow, MatchesUnpackedRows) {
 INSTANTIATE_TEST_SUITE_P(Formats, PackedRow,
                          ::testing::Values(kernels::WeightFormat::F32, kernels::WeightFormat::BF16,
                                            kernels::WeightFormat::Q8_0,
-                                           kernels::WeightFormat::Q4_0));
+                                           kernels::WeightFormat::Q4_0),
+                         [](const ::testing::TestParamInfo<kernels::WeightFormat>& info) {
+                           return kernels::format_label(info.param);
+                         });
 
 TEST(StoragePolicy, QuantizedTypesPackMatricesAndKeepNormsF32) {
   EXPECT_EQ(parse_weight_scheme("q8"), WeightScheme::kQ8);
