@@ -5,7 +5,8 @@
 #   cmake -S . -B build-arm -DCMAKE_TOOLCHAIN_FILE=cmake/toolchain-aarch64.cmake -DTAIHRI_SYSROOT=<root>
 #
 # The baseline is plain armv8-a so one binary runs on every 64-bit ARM core; the dotprod and
-# i8mm kernel files carry their own -march (kernels/CMakeLists.txt) and are chosen at run time.
+# i8mm kernel files carry their own -march (taihri_isa_sources, cmake/taihri.cmake) and are
+# chosen at run time.
 # Programs built here run through qemu-aarch64 (ctest and gtest discovery use
 # CMAKE_CROSSCOMPILING_EMULATOR); QEMU_CPU in the environment picks the emulated core.
 
