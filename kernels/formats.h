@@ -46,7 +46,8 @@ inline int64_t row_groups(int64_t N) { return (N + kGroupRows - 1) / kGroupRows;
 // The rows16 layout as arithmetic, for the packer, the kernels of every ISA and the readers of a
 // packed row. A group is a run of blocks; block b starts at rows16_block_offset(format, b) and
 // holds rows16_block_k(format) consecutive k of all 16 rows (f32: 1, bf16: 2, q8_0/q4_0: 32).
-inline constexpr int64_t kRows16ChunkBytes = 64;  // one 512-bit vector: 4 bytes of each row
+inline constexpr int kRows16ChunkBytes = 64;  // one 512-bit vector: 4 bytes of each row
+inline constexpr int64_t kRows16ScalesBytes = kGroupRows * 2;  // a q block's 16 f16 scales
 constexpr int64_t rows16_block_k(WeightFormat format) {
   return format == WeightFormat::F32 ? 1 : format == WeightFormat::BF16 ? 2 : kQBlock;
 }
@@ -55,19 +56,19 @@ constexpr int64_t rows16_block_bytes(WeightFormat format) {
   switch (format) {
     case WeightFormat::F32:
     case WeightFormat::BF16: return kRows16ChunkBytes;
-    case WeightFormat::Q8_0: return kGroupRows * 2 + kGroupRows * kQBlock;
-    case WeightFormat::Q4_0: return kGroupRows * 2 + kGroupRows * kQBlock / 2;
+    case WeightFormat::Q8_0: return kRows16ScalesBytes + kGroupRows * kQBlock;
+    case WeightFormat::Q4_0: return kRows16ScalesBytes + kGroupRows * kQBlock / 2;
   }
   return 0;
 }
 constexpr int64_t rows16_block_offset(WeightFormat format, int64_t block) {
   return block * rows16_block_bytes(format);
 }
-// Within a q8_0/q4_0 block: row r's f16 scale, the start of quant chunk j (the scales come
+// Within a q8_0/q4_0 block: row r's f16 scale, the start of quant chunk j (the 16 scales come
 // first), and quant byte i of row r (q8_0: element i of 32, stored + 128; q4_0: byte i of 16,
 // elements i and i + 16 in its low and high nibble).
 constexpr int64_t rows16_scale_offset(int r) { return 2 * r; }
-constexpr int64_t rows16_chunk_offset(int j) { return kGroupRows * 2 + j * int(kRows16ChunkBytes); }
+constexpr int64_t rows16_chunk_offset(int j) { return kRows16ScalesBytes + j * kRows16ChunkBytes; }
 constexpr int64_t rows16_quant_offset(int r, int i) { return rows16_chunk_offset(i / 4) + 4 * r + i % 4; }
 // Within an f32 or bf16 block: the bytes of w[r][k] (k < rows16_block_k).
 constexpr int64_t rows16_value_offset(WeightFormat format, int r, int k) {

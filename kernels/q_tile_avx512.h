@@ -47,6 +47,9 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
     for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_setzero_ps();
   }
   const __m512i low4 = _mm512_set1_epi8(0x0F);
+  // Chunk j of a block is at kRows16ScalesBytes + j * kRows16ChunkBytes (rows16_chunk_offset):
+  // written out, since with the call inlined GCC 12 allocates the AVX-512BW tile's registers
+  // differently (the same instructions, another order; this keeps its object code unchanged).
   for (int64_t b = 0; b < blocks; ++b, xq += kQBlock, ++xd, ++xs, w0 += kBlockBytes, w1 += kBlockBytes,
                w2 += kBlockBytes, w3 += kBlockBytes) {
     const uint8_t* blk[4] = {w0, w1, w2, w3};
@@ -80,7 +83,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       for (int j = 0; j < 4; ++j) {
         __m512i wlo[NG], whi16[NG];
         for (int g = 0; g < NG; ++g) {
-          const __m512i packed = _mm512_loadu_si512(blk[g] + rows16_chunk_offset(j));
+          const __m512i packed = _mm512_loadu_si512(blk[g] + kRows16ScalesBytes + j * kRows16ChunkBytes);
           wlo[g] = _mm512_and_si512(packed, low4);
           whi16[g] = Dot::kWholeBytes ? _mm512_andnot_si512(low4, packed)
                                       : _mm512_and_si512(_mm512_srli_epi16(packed, 4), low4);
@@ -104,7 +107,7 @@ void q_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* const
       for (int j = 0; j < 8; ++j) {
         __m512i w[NG];
         for (int g = 0; g < NG; ++g) {
-          w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + rows16_chunk_offset(j)));
+          w[g] = Dot::q8_weights(_mm512_loadu_si512(blk[g] + kRows16ScalesBytes + j * kRows16ChunkBytes));
         }
         for (int m = 0; m < MR; ++m) {
           const __m512i x = broadcast4(xq + m * x_stride + 4 * j);
