@@ -12,5 +12,5 @@ add_executable(taihri main.cpp flags.cpp camera_flags.cpp video_frames.cpp progr
                serve/deadline_stream.cpp serve/image_bytes.cpp serve/metrics.cpp serve/server.cpp
                serve/session_pool.cpp)
 target_link_libraries(taihri PRIVATE taihri_session taihri_eval taihri_fixture taihri_weights_tools
-                      taihri_opencv_videoio nlohmann_json::nlohmann_json PkgConfig::CPP_HTTPLIB)
+                      taihri_roofline taihri_opencv_videoio nlohmann_json::nlohmann_json PkgConfig::CPP_HTTPLIB)
 taihri_warnings(taihri)

@@ -14,11 +14,11 @@
 #include <vector>
 
 #include "bench/kernels_bench.h"
+#include "bench/roofline/roofline.h"
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
-#include "kernels/roofline.h"
 #include "kernels/thread_pool.h"
 
 namespace taihri::bench {
@@ -59,10 +59,12 @@ std::vector<uint8_t> random_packed(WeightFormat f, int64_t N, int64_t K, uint64_
     const uint64_t r = next();
     std::memcpy(&bytes[i], &r, 8);
   }
-  const uint64_t block_bytes = f == WeightFormat::Q8_0 ? 32 + 512 : 32 + 256;
+  const uint64_t block_bytes = uint64_t(kernels::rows16_block_bytes(f));
   const uint16_t scale = kernels::f32_to_f16(1e-3f);
   for (uint64_t b = 0; b < bytes.size(); b += block_bytes) {
-    for (int r = 0; r < 16; ++r) std::memcpy(&bytes[b + 2 * r], &scale, 2);
+    for (int r = 0; r < kernels::kGroupRows; ++r) {
+      std::memcpy(&bytes[b + uint64_t(kernels::rows16_scale_offset(r))], &scale, 2);
+    }
   }
   return bytes;
 }
@@ -114,14 +116,14 @@ void run_case(benchmark::State& state, const Case& c) {
     kernel_seconds += s;
     next = (next + 1) % weights.size();
     if (gemv && (next == 0 || read_seconds == 0)) {
-      for (size_t i = 0; i < storage.size(); ++i) read_seconds += kernels::time_read(storage[i].data(), wbytes, &pool);
+      for (size_t i = 0; i < storage.size(); ++i) read_seconds += roofline::time_read(storage[i].data(), wbytes, &pool);
       read_bytes += double(wbytes) * double(storage.size());
     }
     if (!gemv) {
       // About 2 ms of the peak loop after each product (2-15 ms), long enough that waking the
       // pool is under 1% of it.
       double ops = 0;
-      peak_seconds += kernels::time_peak(c.isa, c.format, &pool, 1'000'000, &ops);
+      peak_seconds += roofline::time_peak(c.isa, c.format, &pool, 1'000'000, &ops);
       peak_ops += ops;
     }
   }
@@ -171,14 +173,14 @@ void register_kernel_benchmarks(KernelSet set) {
   std::printf("taihri_bench: %s\n", kernels::describe_kernels().c_str());
   for (int threads : {1, 2}) {
     std::printf("roofline: read bandwidth, %d thread(s): %.1f GB/s\n", threads,
-                kernels::measure_read_bandwidth(&pool_for(threads)));
+                roofline::measure_read_bandwidth(&pool_for(threads)));
     for (Isa isa : isas) {
       for (WeightFormat f : all_formats) {
         if (f == WeightFormat::Q4_0) continue;  // same instruction as q8_0
-        const double p = kernels::measure_peak_gops(isa, f, &pool_for(threads));
+        const double p = roofline::measure_peak_gops(isa, f, &pool_for(threads));
         if (p > 0) {
           std::printf("roofline: %-10s %-4s %d thread(s): %7.1f GOP/s (%s)\n", kernels::isa_name(isa),
-                      kernels::format_name(f), threads, p, kernels::peak_instruction(isa, f));
+                      kernels::format_name(f), threads, p, roofline::peak_instruction(isa, f));
         }
       }
     }

@@ -11,6 +11,8 @@
 namespace taihri::kernels::avx2 {
 namespace {
 
+constexpr int kQRows = 2;  // activation rows of a q8_0/q4_0 register tile
+
 __m256i broadcast4(const int8_t* p) {
   int32_t v;
   std::memcpy(&v, p, 4);
@@ -22,12 +24,12 @@ __m256i add_dot(__m256i acc, __m256i w_unsigned, __m256i x_signed) {
   return _mm256_add_epi32(acc, _mm256_madd_epi16(pairs, _mm256_set1_epi16(1)));
 }
 
-// One group (both halves) against MR <= 2 activation rows; 16 ymm registers allow no more.
+// One group (both halves) against MR <= kQRows activation rows; 16 ymm registers allow no more.
 // q8 weights are re-signed and multiplied as |x| * (sign(x) w) so the int16 pair sums of
 // vpmaddubsw cannot saturate (see matmul__avx512.cpp); the q4 nibbles need no such care.
 template <bool kQ4, int MR>
 void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, float* out, int64_t ld) {
-  constexpr int64_t kBlockBytes = 2 * kGroupRows + (kQ4 ? kGroupRows * kQBlock / 2 : kGroupRows * kQBlock);
+  constexpr int64_t kBlockBytes = rows16_block_bytes(kQ4 ? WeightFormat::Q4_0 : WeightFormat::Q8_0);
   constexpr int32_t kOffset = kQ4 ? 8 : 0;
   const int64_t blocks = a.blocks;
   __m256 acc[MR][2];
@@ -47,7 +49,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
       for (int j = 0; j < 4; ++j) {
         __m256i wlo[2], whi[2];
         for (int h = 0; h < 2; ++h) {
-          const __m256i packed = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + 32 + j * 64 + h * 32));
+          const __m256i packed = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + rows16_chunk_offset(j) + h * 32));
           wlo[h] = _mm256_and_si256(packed, low4);
           whi[h] = _mm256_and_si256(_mm256_srli_epi16(packed, 4), low4);
         }
@@ -64,7 +66,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
         __m256i w[2];
         for (int h = 0; h < 2; ++h) {
           w[h] = _mm256_xor_si256(
-              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + 32 + j * 64 + h * 32)), sign_bit);
+              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(blk + rows16_chunk_offset(j) + h * 32)), sign_bit);
         }
         for (int m = 0; m < MR; ++m) {
           const __m256i x = broadcast4(xb[m] + 4 * j), xabs = _mm256_abs_epi8(x);
@@ -74,7 +76,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     }
     __m256 wscale[2];
     for (int h = 0; h < 2; ++h) {
-      wscale[h] = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(blk + h * 16)));
+      wscale[h] = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(blk + rows16_scale_offset(8 * h))));
     }
     for (int m = 0; m < MR; ++m) {
       const __m256 xscale = _mm256_set1_ps(a.d[(m0 + m) * blocks + b]);
@@ -92,9 +94,9 @@ template <bool kQ4>
 void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups, int ng,
             float* out, int64_t ld) {
   for (int g = 0; g < ng; ++g) {
-    for (int m = 0; m < mr; m += 2) {
+    for (int m = 0; m < mr; m += kQRows) {
       float* o = out + m * ld + g * kGroupRows;
-      if (mr - m >= 2) q_group<kQ4, 2>(a, m0 + m, groups[g], o, ld);
+      if (mr - m >= kQRows) q_group<kQ4, kQRows>(a, m0 + m, groups[g], o, ld);
       else q_group<kQ4, 1>(a, m0 + m, groups[g], o, ld);
     }
   }
@@ -129,7 +131,7 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
   for (int64_t p = 0; p < pairs; ++p) {
     __m256 we[2], wo[2];
     for (int h = 0; h < 2; ++h) {
-      const __m256i w = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(group + p * kGroupRows * 4 + h * 32));
+      const __m256i w = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(group + rows16_block_offset(WeightFormat::BF16, p) + h * 32));
       we[h] = _mm256_castsi256_ps(_mm256_slli_epi32(w, 16));
       wo[h] = _mm256_castsi256_ps(_mm256_and_si256(w, high_half));
     }
@@ -151,6 +153,12 @@ void bf16_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, 
 }
 
 }  // namespace
+
+// q8_0/q4_0: kQRows rows by one group; f32/bf16: up to kTileRows rows by one group.
+constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{kQRows, kGroupRows};
+constexpr TileShape f32_gemv_tile{1, kGroupRows}, f32_gemm_tile{kTileRows, kGroupRows};
+constexpr TileShape bf16_gemv_tile{1, kGroupRows}, bf16_gemm_tile{kTileRows, kGroupRows};
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {

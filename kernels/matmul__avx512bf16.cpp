@@ -19,7 +19,7 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
   }
   for (int64_t p = 0; p < pairs; ++p) {
     __m512bh w[NG];
-    for (int g = 0; g < NG; ++g) w[g] = (__m512bh)_mm512_loadu_si512(groups[g] + p * kGroupRows * 4);
+    for (int g = 0; g < NG; ++g) w[g] = (__m512bh)_mm512_loadu_si512(groups[g] + rows16_block_offset(WeightFormat::BF16, p));
     for (int m = 0; m < MR; ++m) {
       const __m512bh xp = (__m512bh)_mm512_set1_epi32(int32_t(x[m][p]));
       for (int g = 0; g < NG; ++g) acc[m][g] = _mm512_dpbf16_ps(acc[m][g], w[g], xp);
@@ -31,6 +31,10 @@ void bf16_tile_fixed(const PreparedActivations& a, int64_t m0, const uint8_t* co
 }
 
 }  // namespace
+
+// with_tile_shape's widest shapes: up to kTileRows rows by kTileGroups groups, one row by
+// kGemvGroups groups.
+constexpr TileShape bf16_gemv_tile{1, kGemvGroups * kGroupRows}, bf16_gemm_tile{kTileRows, kTileGroups * kGroupRows};
 
 void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
                int ng, float* out, int64_t ld) {
