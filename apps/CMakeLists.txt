@@ -5,7 +5,7 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
-add_executable(taihri main.cpp flags.cpp camera_flags.cpp video_frames.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
+add_executable(taihri main.cpp flags.cpp camera_source.cpp run_frames.cpp video_frames.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
                cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
                cmd_verify_fixture.cpp cmd_serve.cpp

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "apps/camera_flags.h"
+#include "apps/camera_source.h"
 #include "apps/command.h"
 #include "apps/flags.h"
 #include "runtime/model/model_config.h"
@@ -77,7 +77,7 @@ TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no mode
   const std::string text =
       flags.has("text") ? flags.require("text") : read_file(flags.require("text-file"));
   const ImageSize size = parse_image_size(flags.require("image-size"));
-  const std::optional<taihri::app::CameraFlags> camera = taihri::app::CameraFlags::read(flags);
+  const std::optional<taihri::app::CameraSource> camera = taihri::app::CameraSource::from_flags(flags);
   if (!camera) throw taihri::Error("give the camera with --fx, --cx, --cy (--fy) or --camera-info FILE");
   std::vector<std::string> camera_problems;
   const taihri::Intrinsics intrinsics = camera->for_image(size.width, size.height, camera_problems);

@@ -1,6 +1,7 @@
 // taihri run: camera image + intrinsics + instruction -> metric 3D keypoints (JSON), optionally
 // an overlay picture, robot-frame targets, and many images in one model load.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -9,17 +10,21 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "apps/camera_source.h"
 #include "apps/command.h"
 #include "apps/flags.h"
 #include "apps/overlay.h"
 #include "apps/progress.h"
 #include "apps/request_json.h"
+#include "apps/run_frames.h"
 #include "apps/run_stream.h"
+#include "apps/video_frames.h"
 #include "runtime/image/image.h"
 #include "taihri/error.h"
 #include "taihri/result_json.h"
 #include "taihri/robot_frame.h"
 #include "taihri/session.h"
+#include "taihri/smoothing.h"
 
 namespace {
 
@@ -27,15 +32,31 @@ namespace fs = std::filesystem;
 using taihri::Error;
 
 constexpr const char* kUsage =
-    "usage: taihri run --model M (--image I | --image-dir DIR | --image-list FILE)\n"
-    "                  --fx F [--fy F] --cx C --cy C (--prompt \"...\" | --keypoints a,b,c | --task T)\n"
+    "usage: taihri run --model M (--image I | --image-dir DIR | --image-list FILE | --video PATH|/dev/videoN)\n"
+    "                  (--fx F [--fy F] --cx C --cy C | --camera-info FILE)\n"
+    "                  (--prompt \"...\" | --keypoints a,b,c | --task T)...\n"
     "                  [--json out.json] [--overlay out.png | --overlay-dir DIR] [--extrinsics cam_to_base.json]\n"
-    "                  [--task hand_shake|shoulder_massage|hug|lift_from_wheelchair] [--threads N] [--crop N]\n"
+    "                  [--threads N] [--crop N]\n"
     "                  [--box on|off|optional] [--max-tokens N] [--repetition-penalty P] [--any-order]\n"
     "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
     "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
+    "                  [--every N] [--max-frames N] [--overlay-video OUT.mp4|.avi]\n"
+    "                  [--smooth one-euro[:min_cutoff,beta,d_cutoff]] [--smooth-reset N]\n"
     "       taihri run --model M --stream [--threads N] [--kv-cache f32|f16] [--verbose]\n"
     "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n"
+    "  Cameras: --fx/--fy/--cx/--cy or --camera-info (JSON, OpenCV YAML/XML, ROS camera_info YAML,\n"
+    "  scaled to each image); with --image-dir a NAME.json beside NAME.png or a camera_info.yaml in\n"
+    "  the folder gives an image its own; --image-list lines may be JSON objects {image, fx, fy, cx,\n"
+    "  cy | camera_info, prompt | keypoints | task, id} with paths relative to the list. A frame's own\n"
+    "  camera comes before the command line's; its own question is asked when the command line asks none.\n"
+    "  Questions: each --prompt, --keypoints and --task is one, answered in the order given from one\n"
+    "  encoding of the frame (a JSON line each, with \"question\"); a single --task beside a single\n"
+    "  --prompt or --keypoints adds its targets to that answer.\n"
+    "  --video: a video file or a V4L2 camera; one JSON line per processed frame (and question) with\n"
+    "  \"frame\" and \"timestamp_ms\"; --every N processes one frame in N; Ctrl-C stops after the\n"
+    "  current frame. --smooth filters each joint over the frames (One Euro; defaults 1 Hz, 0.02,\n"
+    "  1 Hz) and keeps the unfiltered values under \"raw\"; --smooth-reset N (default 5) restarts a\n"
+    "  joint missing for more than N frames.\n"
     "  --stream: one request JSON per line on stdin (the body of `taihri serve`'s POST /v1/keypoints,\n"
     "  with `image` a path or `image_base64`), one answer line per request on stdout, in order;\n"
     "  a bad line is answered {\"id\": ..., \"error\": {\"code\", \"message\"}} (docs/serving.md).\n";
@@ -80,72 +101,9 @@ taihri::RgbImage load_image(const std::string& path) {
   }
 }
 
-std::vector<std::string> batch_images(const taihri::app::Flags& flags) {
-  std::vector<std::string> images;
-  if (auto dir = flags.get("image-dir")) {
-    if (!fs::is_directory(*dir)) throw Error("--image-dir '" + *dir + "' is not a folder");
-    for (const auto& e : fs::directory_iterator(*dir)) {
-      std::string ext = e.path().extension().string();
-      for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-      if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp")) {
-        images.push_back(e.path().string());
-      }
-    }
-    std::sort(images.begin(), images.end());
-    if (images.empty()) throw Error("--image-dir '" + *dir + "' holds no .png/.jpg/.bmp images");
-  } else if (auto list = flags.get("image-list")) {
-    std::ifstream in(*list);
-    if (!in) throw Error("cannot read --image-list '" + *list + "'");
-    for (std::string line; std::getline(in, line);) {
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      if (!line.empty() && line[0] != '#') images.push_back(line);
-    }
-    if (images.empty()) throw Error("--image-list '" + *list + "' names no images");
-  }
-  return images;
-}
-
-}  // namespace
-
-TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JSON, overlay)") {
-  taihri::app::Flags flags(args,
-                           {"model", "image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints",
-                            "json", "overlay", "overlay-dir", "extrinsics", "task", "threads", "crop", "box",
-                            "max-tokens", "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "kv-cache"},
-                           {"any-order", "unconstrained", "no-jump-forward", "stream", "verbose", "help"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr, "%s", kUsage);
-    return flags.has("help") ? 0 : 2;
-  }
-  if (flags.has("stream")) return run_stream_mode(flags);
-  int sources = flags.has("image") + flags.has("image-dir") + flags.has("image-list");
-  if (sources != 1) throw Error("give exactly one of --image, --image-dir, --image-list");
-  bool batch = !flags.has("image");
-  if (batch && flags.has("overlay")) throw Error("--overlay takes one image; use --overlay-dir in batch modes");
-
-  taihri::Request request;
-  request.intrinsics.fx = flags.get_double("fx", NAN);
-  request.intrinsics.fy = flags.get_double("fy", request.intrinsics.fx);
-  request.intrinsics.cx = flags.get_double("cx", NAN);
-  request.intrinsics.cy = flags.get_double("cy", NAN);
-  if (!flags.has("fx") || !flags.has("cx") || !flags.has("cy")) throw Error("--fx, --cx and --cy are required");
-  taihri::validate_intrinsics(request.intrinsics);
-
-  const taihri::TaskAffordance* task = nullptr;
-  if (auto t = flags.get("task")) task = &taihri::find_task(*t);
-  int prompts = flags.has("prompt") + flags.has("keypoints");
-  if (prompts > 1) throw Error("give --prompt or --keypoints, not both");
-  if (auto p = flags.get("prompt")) {
-    request.instruction = *p;
-  } else if (auto k = flags.get("keypoints")) {
-    for (int id : taihri::parse_joint_list(*k)) request.joints.emplace_back(taihri::kJointNames[size_t(id)]);
-  } else if (task) {
-    for (int id : task->joints) request.joints.emplace_back(taihri::kJointNames[size_t(id)]);
-  } else {
-    throw Error("give --prompt, --keypoints or --task");
-  }
-
-  auto& o = request.options;
+// The options every question shares, from the command line.
+taihri::RequestOptions options_from_flags(const taihri::app::Flags& flags) {
+  taihri::RequestOptions o;
   std::string box = flags.get_or("box", "optional");
   if (box == "on") o.box = taihri::BoxMode::kOn;
   else if (box == "off") o.box = taihri::BoxMode::kOff;
@@ -167,66 +125,281 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   if (o.crop < 0 || o.max_new_tokens < 0 || o.min_pixels < 0 || o.max_pixels < 0) {
     throw Error("--crop, --max-tokens, --min-pixels and --max-pixels must not be negative");
   }
+  return o;
+}
 
-  taihri::ResultJsonOptions json;
-  json.task = task;
-  if (auto e = flags.get("extrinsics")) json.extrinsics = taihri::load_extrinsics(*e);
+void write_overlay(const std::string& path, cv::Mat& bgr) {
+  bool ok = false;
+  try {
+    ok = cv::imwrite(path, bgr);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok) throw Error("cannot write overlay '" + path + "' (unwritable path or unknown extension)");
+}
+
+// Answers every question of one frame: a single question runs as one request, several share one
+// encoding of the frame. The answers come in question order.
+std::vector<taihri::Result> answer_frame(taihri::Session& session, taihri::Request request,
+                                         const std::vector<taihri::app::RunQuestion>& questions,
+                                         const taihri::RequestOptions& options) {
+  auto question_of = [&](const taihri::app::RunQuestion& q) {
+    taihri::Question question = q.question;
+    question.options = options;
+    return question;
+  };
+  std::vector<taihri::Result> results;
+  if (questions.size() == 1) {
+    const taihri::Question q = question_of(questions[0]);
+    request.instruction = q.instruction;
+    request.joints = q.joints;
+    request.options = options;
+    results.push_back(session.run(request));
+    return results;
+  }
+  request.options = options;
+  const std::shared_ptr<taihri::EncodedFrame> frame = session.encode_frame(request);
+  for (const auto& q : questions) results.push_back(session.ask(*frame, question_of(q)));
+  return results;
+}
+
+// The JSON of one answer with `first` (id, frame, timestamp) before its own keys and `last`
+// (the unsmoothed values) after them.
+std::string answer_text(const taihri::Result& result, taihri::ResultJsonOptions json,
+                        const taihri::app::Json& first, const taihri::app::Json& last = taihri::app::Json::object()) {
+  std::string text = taihri::result_to_json(result, json);
+  if (first.empty() && last.empty()) return text;
+  taihri::app::Json fields = first;
+  taihri::app::Json own = taihri::app::Json::parse(text);
+  for (auto& [key, value] : own.items()) fields[key] = std::move(value);
+  for (const auto& [key, value] : last.items()) fields[key] = value;
+  return fields.dump(json.indent, ' ', false, taihri::app::Json::error_handler_t::replace);
+}
+
+struct RunContext {
+  taihri::Session* session = nullptr;
+  std::vector<taihri::app::RunQuestion> questions;  // the command line's
+  std::optional<taihri::app::CameraSource> camera;   // the command line's
+  taihri::RequestOptions options;
+  std::optional<taihri::RigidTransform> extrinsics;
+  std::FILE* out = stdout;
+  int indent = 2;
+};
+
+// The answers of one image as JSON lines (or one indented object for a single image and
+// question); returns them with the results for the overlay.
+std::vector<taihri::Result> run_image(const RunContext& c, const taihri::app::FrameJob& job) {
+  taihri::RgbImage image = load_image(job.image);
+  std::vector<std::string> camera_notes;
+  const taihri::app::CameraSource& camera = job.camera ? *job.camera : *c.camera;
+  taihri::Request request;
+  request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
+  try {
+    request.intrinsics = camera.for_image(image.width, image.height, camera_notes);
+  } catch (const Error& e) {
+    throw Error("image '" + job.image + "': " + e.what());
+  }
+  // The command line's questions, else the frame's own; the frame's own camera, else the
+  // command line's.
+  const auto& questions = c.questions.empty() ? job.questions : c.questions;
+  std::vector<taihri::Result> results = answer_frame(*c.session, request, questions, c.options);
+  taihri::app::Json first = taihri::app::Json::object();
+  if (!job.id.is_null()) first["id"] = job.id;
+  for (size_t i = 0; i < results.size(); ++i) {
+    auto& problems = results[i].keypoints.problems;
+    problems.insert(problems.begin(), camera_notes.begin(), camera_notes.end());
+    taihri::ResultJsonOptions json;
+    json.image = job.image;
+    json.task = questions[i].task;
+    json.extrinsics = c.extrinsics;
+    json.indent = results.size() > 1 ? -1 : c.indent;
+    if (results.size() > 1) json.question = int(i);
+    std::fprintf(c.out, "%s\n", answer_text(results[i], json, first).c_str());
+  }
+  std::fflush(c.out);
+  return results;
+}
+
+// --video: each processed frame's answers as JSON lines with its index and time; smoothed per
+// question when --smooth is given; stops at the end of the stream or on Ctrl-C after the frame
+// it is on. Returns the number of frames that failed.
+int run_video(const taihri::app::Flags& flags, const RunContext& c) {
+  taihri::app::VideoFrames::Options video_options;
+  video_options.every = flags.get_int("every", 1);
+  video_options.max_frames = flags.get_int("max-frames", 0);
+  std::optional<taihri::OneEuroParams> smoothing;
+  if (const auto spec = flags.get("smooth")) smoothing = taihri::parse_smoothing(*spec);
+  const long long reset = flags.get_int("smooth-reset", 5);
+  if (flags.has("smooth-reset") && !smoothing) throw Error("--smooth-reset goes with --smooth");
+  if (reset < 0 || reset > 1000000) throw Error("--smooth-reset must be 0..1000000 frames");
+  const std::string overlay_path = flags.get_or("overlay-video", "");
+  int fourcc = 0;
+  if (!overlay_path.empty()) {
+    const std::string ext = fs::path(overlay_path).extension().string();
+    if (ext == ".mp4") fourcc = cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+    else if (ext == ".avi") fourcc = cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
+    else throw Error("--overlay-video '" + overlay_path + "' must end in .mp4 or .avi");
+  }
+  taihri::app::VideoFrames frames(flags.require("video"), video_options);
+  std::vector<taihri::KeypointSmoother> smoothers(c.questions.size(),
+                                                  taihri::KeypointSmoother(smoothing.value_or(taihri::OneEuroParams{}), int(reset)));
+  cv::VideoWriter writer;
+  taihri::app::InterruptFlag interrupt;
+  taihri::app::ProgressBar bar("frames");
+  const auto start = std::chrono::steady_clock::now();
+  size_t done = 0;
+  int failures = 0;
+  taihri::app::VideoFrames::Frame frame;
+  while (!interrupt.raised() && frames.next(frame)) {
+    taihri::app::Json first = {{"frame", frame.index}, {"timestamp_ms", frame.timestamp_ms}};
+    try {
+      const taihri::RgbImage image = taihri::from_cv_mat(frame.bgr);
+      std::vector<std::string> camera_notes;
+      taihri::Request request;
+      request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
+      request.intrinsics = c.camera->for_image(image.width, image.height, camera_notes);
+      std::vector<taihri::Result> results = answer_frame(*c.session, request, c.questions, c.options);
+      for (size_t i = 0; i < results.size(); ++i) {
+        taihri::KeypointResult& k = results[i].keypoints;
+        k.problems.insert(k.problems.begin(), camera_notes.begin(), camera_notes.end());
+        taihri::ResultJsonOptions json;
+        json.task = c.questions[i].task;
+        json.extrinsics = c.extrinsics;
+        json.indent = -1;
+        if (results.size() > 1) json.question = int(i);
+        taihri::app::Json last = taihri::app::Json::object();
+        if (smoothing) {
+          const taihri::app::Json raw = taihri::app::Json::parse(taihri::result_to_json(results[i], json));
+          last["raw"] = {{"keypoints_2d", raw["keypoints_2d"]}, {"keypoints_3d", raw["keypoints_3d"]}};
+          smoothers[i].apply(k, frame.timestamp_ms);
+        }
+        std::fprintf(c.out, "%s\n", answer_text(results[i], json, first, last).c_str());
+        if (!overlay_path.empty()) taihri::app::draw_overlay(frame.bgr, k);
+      }
+    } catch (const Error& e) {
+      first["error"] = e.what();
+      std::fprintf(c.out, "%s\n", first.dump().c_str());
+      ++failures;
+    }
+    std::fflush(c.out);
+    if (!overlay_path.empty()) {
+      if (!writer.isOpened()) {
+        const double fps = frames.fps() > 0 ? frames.fps() / double(video_options.every) : 10.0;
+        if (!writer.open(overlay_path, fourcc, fps, frame.bgr.size())) {
+          throw Error("cannot write --overlay-video '" + overlay_path + "'");
+        }
+      }
+      writer.write(frame.bgr);
+    }
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ++done;
+    const long long expected = frames.expected_frames();
+    bar.update_rate(done, expected > 0 ? size_t(expected) : 0, double(done) / seconds, "frames");
+  }
+  bar.finish();
+  writer.release();
+  if (interrupt.raised()) std::fprintf(stderr, "taihri run: stopped after %zu frame(s)\n", done);
+  return failures;
+}
+
+}  // namespace
+
+TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JSON, overlay)") {
+  taihri::app::Flags flags(args,
+                           {"model", "image", "image-dir", "image-list", "video", "fx", "fy", "cx", "cy", "camera-info",
+                            "prompt", "keypoints", "json", "overlay", "overlay-dir", "overlay-video", "extrinsics",
+                            "task", "threads", "crop", "box", "max-tokens", "repetition-penalty", "min-pixels",
+                            "max-pixels", "bin-decoding", "kv-cache", "every", "max-frames", "smooth", "smooth-reset"},
+                           {"any-order", "unconstrained", "no-jump-forward", "stream", "verbose", "help"},
+                           {"prompt", "keypoints", "task"});
+  if (flags.has("help") || !flags.positionals().empty()) {
+    std::fprintf(stderr, "%s", kUsage);
+    return flags.has("help") ? 0 : 2;
+  }
+  if (flags.has("stream")) return run_stream_mode(flags);
+  int sources = flags.has("image") + flags.has("image-dir") + flags.has("image-list") + flags.has("video");
+  if (sources != 1) throw Error("give exactly one of --image, --image-dir, --image-list, --video");
+  const bool video = flags.has("video");
+  const bool batch = !flags.has("image") && !video;
+  if (!flags.has("image") && flags.has("overlay")) {
+    throw Error("--overlay takes one image; use --overlay-dir in batch modes, --overlay-video with --video");
+  }
+  if (!video) {
+    for (const char* name : {"every", "max-frames", "overlay-video", "smooth", "smooth-reset"}) {
+      if (flags.has(name)) throw Error(std::string("--") + name + " goes with --video");
+    }
+  }
+
+  RunContext c;
+  c.questions = taihri::app::questions_from_flags(flags);
+  c.camera = taihri::app::CameraSource::from_flags(flags);
+  c.options = options_from_flags(flags);
+  if (auto e = flags.get("extrinsics")) c.extrinsics = taihri::load_extrinsics(*e);
+  c.indent = batch ? -1 : 2;
+  const std::string no_camera = "give --fx, --cx, --cy (--fy) or --camera-info FILE";
+  const std::string no_question = "give --prompt, --keypoints or --task";
+
+  // Every frame has its camera and its questions before the model loads.
+  std::vector<taihri::app::FrameJob> jobs;
+  if (video) {
+    if (!c.camera) throw Error("--video needs a camera: " + no_camera);
+    if (c.questions.empty()) throw Error(no_question);
+  } else {
+    jobs = taihri::app::frames_from_flags(flags);
+    for (const auto& job : jobs) {
+      if (!job.camera && !c.camera) {
+        throw Error("no camera for image '" + job.image + "': " + no_camera +
+                    (batch ? ", or a NAME.json beside the image (--image-dir), or its own fields (--image-list)" : ""));
+      }
+      if (job.questions.empty() && c.questions.empty()) throw Error("no question for image '" + job.image + "': " + no_question);
+    }
+  }
 
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
-
-  std::FILE* out = stdout;
+  c.session = session.get();
   std::string json_path = flags.get_or("json", "");
   if (!json_path.empty()) {
-    out = std::fopen(json_path.c_str(), "w");
-    if (!out) throw Error("cannot write --json '" + json_path + "'");
+    c.out = std::fopen(json_path.c_str(), "w");
+    if (!c.out) throw Error("cannot write --json '" + json_path + "'");
   }
-  auto run_one = [&](const std::string& path, const std::string& overlay_path) {
-    taihri::RgbImage image = load_image(path);
-    request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
-    taihri::Result r = session->run(request);
-    json.image = path;
-    json.indent = batch ? -1 : 2;
-    std::string text = taihri::result_to_json(r, json);
-    std::fprintf(out, "%s\n", text.c_str());
-    std::fflush(out);
-    if (!overlay_path.empty()) {
-      cv::Mat bgr = taihri::to_bgr_mat(image);
-      taihri::app::draw_overlay(bgr, r.keypoints);
-      bool ok = false;
-      try {
-        ok = cv::imwrite(overlay_path, bgr);
-      } catch (const cv::Exception&) {
-        ok = false;
-      }
-      if (!ok) throw Error("cannot write overlay '" + overlay_path + "' (unwritable path or unknown extension)");
-    }
-  };
   int failures = 0;
-  if (!batch) {
-    run_one(flags.require("image"), flags.get_or("overlay", ""));
+  if (video) {
+    failures = run_video(flags, c);
+  } else if (!batch) {
+    const std::vector<taihri::Result> results = run_image(c, jobs[0]);
+    if (const auto overlay = flags.get("overlay")) {
+      cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[0].image));
+      for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
+      write_overlay(*overlay, bgr);
+    }
   } else {
-    std::vector<std::string> images = batch_images(flags);
     std::string overlay_dir = flags.get_or("overlay-dir", "");
     if (!overlay_dir.empty()) fs::create_directories(overlay_dir);
     taihri::app::ProgressBar bar("images");
-    for (size_t i = 0; i < images.size(); ++i) {
-      std::string overlay;
-      if (!overlay_dir.empty()) overlay = (fs::path(overlay_dir) / (fs::path(images[i]).stem().string() + ".png")).string();
+    for (size_t i = 0; i < jobs.size(); ++i) {
       try {
-        run_one(images[i], overlay);
+        const std::vector<taihri::Result> results = run_image(c, jobs[i]);
+        if (!overlay_dir.empty()) {
+          cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[i].image));
+          for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
+          write_overlay((fs::path(overlay_dir) / (fs::path(jobs[i].image).stem().string() + ".png")).string(), bgr);
+        }
       } catch (const Error& e) {
         // One bad frame must not stop a batch: it gets an error line and the exit code says so.
-        nlohmann::json line = {{"image", images[i]}, {"error", e.what()}};
-        std::fprintf(out, "%s\n", line.dump().c_str());
+        nlohmann::ordered_json line = nlohmann::ordered_json::object();
+        if (!jobs[i].id.is_null()) line["id"] = jobs[i].id;
+        line["image"] = jobs[i].image;
+        line["error"] = e.what();
+        std::fprintf(c.out, "%s\n", line.dump().c_str());
         ++failures;
       }
-      bar.update(i + 1, images.size());
+      bar.update(i + 1, jobs.size());
     }
     bar.finish();
   }
-  if (out != stdout && std::fclose(out) != 0) throw Error("writing --json '" + json_path + "' failed");
+  if (c.out != stdout && std::fclose(c.out) != 0) throw Error("writing --json '" + json_path + "' failed");
   if (failures) {
-    std::fprintf(stderr, "taihri run: %d image(s) failed\n", failures);
+    std::fprintf(stderr, "taihri run: %d %s failed\n", failures, video ? "frame(s)" : "image(s)");
     return 1;
   }
   return 0;

@@ -9,7 +9,7 @@
 namespace taihri::app {
 
 Flags::Flags(const std::vector<std::string>& args, const std::set<std::string>& valued,
-             const std::set<std::string>& switches) {
+             const std::set<std::string>& switches, const std::set<std::string>& repeatable) {
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     if (a.size() < 3 || a.rfind("--", 0) != 0) {
@@ -26,16 +26,22 @@ Flags::Flags(const std::vector<std::string>& args, const std::set<std::string>& 
       if (inline_value) throw Error("flag --" + name + " takes no value");
       switches_set_.insert(name);
     } else if (valued.count(name)) {
-      if (inline_value) {
-        values_[name] = *inline_value;
-      } else {
-        if (i + 1 >= args.size()) throw Error("flag --" + name + " needs a value");
-        values_[name] = args[++i];
-      }
+      if (values_.count(name) && !repeatable.count(name)) throw Error("flag --" + name + " is given twice");
+      if (!inline_value && i + 1 >= args.size()) throw Error("flag --" + name + " needs a value");
+      values_[name] = inline_value ? *inline_value : args[++i];
+      given_.emplace_back(name, values_[name]);
     } else {
       throw Error("unknown flag --" + name);
     }
   }
+}
+
+std::vector<std::pair<std::string, std::string>> Flags::in_order(const std::set<std::string>& names) const {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& given : given_) {
+    if (names.count(given.first)) out.push_back(given);
+  }
+  return out;
 }
 
 bool Flags::has(const std::string& name) const {
