@@ -81,11 +81,17 @@ int run_stream_mode(const taihri::app::Flags& flags) {
   for (const char* name : {"image", "image-dir", "image-list", "fx", "fy", "cx", "cy", "prompt", "keypoints", "json",
                            "overlay", "overlay-dir", "extrinsics", "task", "crop", "box", "max-tokens",
                            "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "any-order",
-                           "unconstrained", "no-jump-forward"}) {
+                           "unconstrained", "no-jump-forward", "camera-info", "video", "every", "max-frames",
+                           "overlay-video"}) {
     if (flags.has(name)) throw Error(std::string("--") + name + " does not apply with --stream: each line carries its request");
   }
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
-  int failures = taihri::app::run_stream(*session, std::cin, stdout);
+  taihri::app::StreamOptions stream;
+  if (const auto spec = flags.get("smooth")) stream.smoothing = taihri::parse_smoothing(*spec);
+  stream.smooth_reset = int(flags.get_int("smooth-reset", 5));
+  if (flags.has("smooth-reset") && !stream.smoothing) throw Error("--smooth-reset goes with --smooth");
+  if (stream.smooth_reset < 0) throw Error("--smooth-reset must not be negative");
+  int failures = taihri::app::run_stream(*session, std::cin, stdout, stream);
   if (failures) std::fprintf(stderr, "taihri run --stream: %d request(s) failed\n", failures);
   return failures ? 1 : 0;
 }

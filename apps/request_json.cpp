@@ -143,11 +143,35 @@ Json request_id(const Json& body) {
   return nullptr;
 }
 
+// prompt, keypoints or task (exactly one) of a request or of one of its questions.
+ParsedQuestion parse_question(const Json& body, const std::string& where) {
+  int instructions = int(body.contains("prompt")) + int(body.contains("keypoints")) + int(body.contains("task"));
+  if (instructions != 1) {
+    throw invalid(where + "give exactly one of prompt, keypoints or task (found " + std::to_string(instructions) + ")");
+  }
+  ParsedQuestion q;
+  if (body.contains("prompt")) {
+    q.question.instruction = string_field(body, "prompt", where);
+    if (q.question.instruction.find_first_not_of(" \t\r\n") == std::string::npos) throw invalid(where + "prompt is empty");
+  } else if (body.contains("keypoints")) {
+    q.question.joints = parse_keypoints(body["keypoints"]);
+  } else {
+    std::string task = string_field(body, "task", where);
+    q.task = &checked(where + "task", [&]() -> const TaskAffordance& { return find_task(task); });
+    for (int id : q.task->joints) q.question.joints.emplace_back(kJointNames[size_t(id)]);
+  }
+  return q;
+}
+
+// At most this many questions on one frame: each is a decoder run.
+constexpr size_t kMaxQuestions = 16;
+
 ParsedRequest parse_request(const Json& body, ImageSource images) {
   if (!body.is_object()) throw invalid("the request must be a JSON object, not " + std::string(body.type_name()));
-  reject_unknown_keys(body, "request", images == ImageSource::kBytesOrPath
-      ? std::set<std::string>{"id", "image", "image_base64", "intrinsics", "prompt", "keypoints", "task", "extrinsics", "options"}
-      : std::set<std::string>{"id", "image_base64", "intrinsics", "prompt", "keypoints", "task", "extrinsics", "options"});
+  std::set<std::string> known = {"id", "image_base64", "intrinsics", "camera_info", "prompt", "keypoints", "task",
+                                 "questions", "extrinsics", "options"};
+  if (images == ImageSource::kBytesOrPath) known.insert({"image", "stream", "timestamp_ms"});
+  reject_unknown_keys(body, "request", known);
   ParsedRequest parsed;
   if (body.contains("id")) {
     if (!body["id"].is_string() && !body["id"].is_number()) throw invalid("id must be a string or a number");
@@ -157,27 +181,82 @@ ParsedRequest parse_request(const Json& body, ImageSource images) {
   if (body.contains("image_base64")) {
     parsed.image_bytes = decode_base64(string_field(body, "image_base64", ""), "image_base64");
   }
-  if (!body.contains("intrinsics")) throw invalid("intrinsics {fx, fy, cx, cy} are missing");
   Request& request = parsed.request;
-  request.intrinsics = parse_intrinsics(body["intrinsics"]);
-
-  int instructions = int(body.contains("prompt")) + int(body.contains("keypoints")) + int(body.contains("task"));
-  if (instructions != 1) throw invalid("give exactly one of prompt, keypoints or task (found " + std::to_string(instructions) + ")");
-  if (body.contains("prompt")) {
-    request.instruction = string_field(body, "prompt", "");
-    if (request.instruction.find_first_not_of(" \t\r\n") == std::string::npos) throw invalid("prompt is empty");
-  } else if (body.contains("keypoints")) {
-    request.joints = parse_keypoints(body["keypoints"]);
+  if (body.contains("intrinsics") == body.contains("camera_info")) {
+    throw invalid("give the camera as intrinsics {fx, fy, cx, cy} or as camera_info, exactly one of them");
+  }
+  if (body.contains("intrinsics")) {
+    request.intrinsics = parse_intrinsics(body["intrinsics"]);
   } else {
-    std::string task = string_field(body, "task", "");
-    parsed.result_options.task = &checked("task", [&]() -> const TaskAffordance& { return find_task(task); });
-    for (int id : parsed.result_options.task->joints) request.joints.emplace_back(kJointNames[size_t(id)]);
+    const Json& c = body["camera_info"];
+    if (!c.is_object() && !c.is_string()) {
+      throw invalid("camera_info must be a JSON camera {fx, fy, cx, cy[, width, height]} or a calibration file's text");
+    }
+    parsed.camera_info = checked("camera_info", [&] { return parse_camera_info(c.is_string() ? c.get<std::string>() : c.dump(), "camera_info"); });
+  }
+  if (body.contains("options")) parse_options(body["options"], request.options);
+  if (body.contains("questions")) {
+    if (body.contains("prompt") || body.contains("keypoints") || body.contains("task")) {
+      throw invalid("give questions or one prompt, keypoints or task, not both");
+    }
+    const Json& list = body["questions"];
+    if (!list.is_array() || list.empty() || list.size() > kMaxQuestions) {
+      throw invalid("questions must be a list of 1 to " + std::to_string(kMaxQuestions) + " questions");
+    }
+    for (size_t i = 0; i < list.size(); ++i) {
+      const std::string where = "questions[" + std::to_string(i) + "].";
+      if (!list[i].is_object()) throw invalid(where.substr(0, where.size() - 1) + " must be an object");
+      reject_unknown_keys(list[i], where.substr(0, where.size() - 1), {"prompt", "keypoints", "task", "options"});
+      ParsedQuestion q = parse_question(list[i], where);
+      q.question.options = request.options;
+      if (list[i].contains("options")) parse_options(list[i]["options"], q.question.options);
+      parsed.questions.push_back(std::move(q));
+    }
+  } else {
+    ParsedQuestion q = parse_question(body, "");
+    request.instruction = q.question.instruction;
+    request.joints = q.question.joints;
+    parsed.result_options.task = q.task;
   }
   if (body.contains("extrinsics")) {
     parsed.result_options.extrinsics = checked("extrinsics", [&] { return parse_extrinsics(body["extrinsics"].dump(), "extrinsics"); });
   }
-  if (body.contains("options")) parse_options(body["options"], request.options);
+  if (body.contains("stream")) parsed.stream = string_field(body, "stream", "");
+  if (body.contains("timestamp_ms")) {
+    const double t = number_field(body, "timestamp_ms", "request");
+    if (!std::isfinite(t)) throw invalid("timestamp_ms must be a finite number");
+    parsed.timestamp_ms = t;
+  }
   return parsed;
+}
+
+AnsweredRequest answer_request(Session& session, ParsedRequest& parsed, const RgbImage& image) {
+  Request& request = parsed.request;
+  request.image = {image.pixels.data(), image.width, image.height, image.stride, ImageLayout::kRgb8};
+  std::vector<std::string> camera_notes;
+  if (parsed.camera_info) {
+    request.intrinsics = checked("camera_info", [&] {
+      return intrinsics_for_image(*parsed.camera_info, image.width, image.height, camera_notes);
+    });
+  }
+  AnsweredRequest answered;
+  if (parsed.questions.empty()) {
+    answered.results.push_back(session.run(request));
+    answered.json.push_back(parsed.result_options);
+  } else {
+    const std::shared_ptr<EncodedFrame> frame = session.encode_frame(request);
+    for (size_t i = 0; i < parsed.questions.size(); ++i) {
+      answered.results.push_back(session.ask(*frame, parsed.questions[i].question));
+      ResultJsonOptions json = parsed.result_options;
+      json.task = parsed.questions[i].task;
+      json.question = int(i);
+      answered.json.push_back(json);
+    }
+  }
+  for (Result& r : answered.results) {
+    r.keypoints.problems.insert(r.keypoints.problems.begin(), camera_notes.begin(), camera_notes.end());
+  }
+  return answered;
 }
 
 std::string decode_base64(std::string_view text, std::string_view field) {
@@ -215,15 +294,18 @@ std::string decode_base64(std::string_view text, std::string_view field) {
   return out;
 }
 
-std::string answer_json(const Result& result, const ParsedRequest& parsed, int indent) {
-  ResultJsonOptions options = parsed.result_options;
-  options.indent = indent;
-  std::string text = result_to_json(result, options);
-  if (parsed.id.is_null()) return text;
+std::string answer_json(const Result& result, const ParsedRequest& parsed, const ResultJsonOptions& options,
+                        int indent, const Json& last) {
+  ResultJsonOptions with_indent = options;
+  with_indent.indent = indent;
+  std::string text = result_to_json(result, with_indent);
+  if (parsed.id.is_null() && last.empty()) return text;
   // result_to_json has replaced invalid UTF-8 already, so its text parses back exactly.
   Json fields = Json::parse(text);
-  Json answer = {{"id", parsed.id}};
+  Json answer = Json::object();
+  if (!parsed.id.is_null()) answer["id"] = parsed.id;
   for (auto& [key, value] : fields.items()) answer[key] = std::move(value);
+  for (const auto& [key, value] : last.items()) answer[key] = value;
   return answer.dump(indent);
 }
 

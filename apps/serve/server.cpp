@@ -266,7 +266,6 @@ class KeypointServer::Impl {
         return;
       }
       RgbImage image = decode_image(image_bytes, options_.image_limits);
-      parsed.request.image = {image.pixels.data(), image.width, image.height, image.stride, ImageLayout::kRgb8};
       const Clock::time_point queued = Clock::now();
       Session* session = place->wait_for_session(deadline);
       metrics_.observe(ServerMetrics::kQueue, seconds_since(queued));
@@ -276,10 +275,21 @@ class KeypointServer::Impl {
                        " ms) of the request's arrival; the model was not run");
         return;
       }
-      Result result = session->run(parsed.request);
+      AnsweredRequest answered = answer_request(*session, parsed, image);
       place.reset();
-      metrics_.observe_run(result.timings);
-      res.set_content(answer_json(result, parsed, -1), "application/json");
+      for (const Result& result : answered.results) metrics_.observe_run(result.timings);
+      if (parsed.questions.empty()) {
+        res.set_content(answer_json(answered.results[0], parsed, answered.json[0], -1), "application/json");
+      } else {
+        // One answer per question, in order, under the request's id.
+        Json body = Json::object();
+        if (!parsed.id.is_null()) body["id"] = parsed.id;
+        body["answers"] = Json::array();
+        for (size_t i = 0; i < answered.results.size(); ++i) {
+          body["answers"].push_back(Json::parse(result_to_json(answered.results[i], answered.json[i])));
+        }
+        res.set_content(body.dump(-1), "application/json");
+      }
       metrics_.observe(ServerMetrics::kRequest, seconds_since(arrived));
     } catch (const RequestError& e) {
       send_error(res, status_of(e), e.code(), e.what());

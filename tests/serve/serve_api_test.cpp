@@ -52,6 +52,38 @@ TEST(ServeApi, MultipartAndBase64AnswersEqualTaihriRun) {
   }
 }
 
+// camera_info instead of intrinsics, and several questions on one frame: {"id", "answers": [...]}
+// in question order, each the answer of the separate request.
+TEST(ServeApi, CameraInfoAndQuestionsOnOneFrame) {
+  ServerProcess server({"--threads", "1"});
+  auto client = server.client();
+  const std::string image = read_file(demo_frame(0));
+  Json body = {{"camera_info", demo_intrinsics()},
+               {"questions", {{{"prompt", "Shake my right hand."}}, {{"keypoints", {"left_wrist"}}}, {{"keypoints", {"left_wrist"}}, {"options", {{"box", "on"}}}}}},
+               {"image_base64", base64(image)},
+               {"id", "q"}};
+  auto reply = post_json(client, body);
+  ASSERT_TRUE(reply);
+  ASSERT_EQ(reply->status, 200) << reply->body;
+  const Json answer = Json::parse(reply->body);
+  EXPECT_EQ(answer["id"], "q");
+  ASSERT_EQ(answer["answers"].size(), 3u);
+  // A question's own options apply to it alone.
+  EXPECT_FALSE(answer["answers"][2]["bbox"].is_null()) << answer["answers"][2];
+  const std::vector<Json> separate = {good_request(), {{"intrinsics", demo_intrinsics()}, {"keypoints", {"left_wrist"}}}};
+  for (size_t i = 0; i < 2; ++i) {
+    Json a = comparable(answer["answers"][i]);
+    EXPECT_EQ(answer["answers"][i]["question"], int(i));
+    a.erase("question");
+    a.erase("frame_reused");
+    EXPECT_EQ(a, comparable(run_cli_json(demo_frame(0), separate[i]))) << i;
+  }
+  body["questions"] = Json::array();
+  auto empty = post_json(client, body);
+  ASSERT_TRUE(empty);
+  EXPECT_EQ(empty->status, 400) << empty->body;
+}
+
 TEST(ServeApi, HealthModelAndMetrics) {
   ServerProcess server({"--threads", "1", "--parallel", "2", "--queue", "3"});
   auto client = server.client();
