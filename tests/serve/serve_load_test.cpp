@@ -42,7 +42,7 @@ long long metric(const std::string& text, const std::string& name) {
 }
 
 TEST(ServeLoad, FourClientsGetIdenticalAnswers) {
-  constexpr int kClients = 4, kPerClient = 30;
+  constexpr int kClients = 4, kPerClient = 250;
   ServerProcess server({"--threads", "1", "--parallel", "2"});
   std::vector<std::string> images;
   std::vector<Json> expected;
