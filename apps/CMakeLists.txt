@@ -5,12 +5,17 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
+# The serve debug page, compiled in from its HTML at configure time.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/serve/debug_page.html TAIHRI_DEBUG_PAGE)
+configure_file(serve/debug_page.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/debug_page.cpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS serve/debug_page.html)
+
 add_executable(taihri main.cpp flags.cpp camera_source.cpp run_frames.cpp video_frames.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
                cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
                cmd_verify_fixture.cpp cmd_serve.cpp
                serve/deadline_stream.cpp serve/image_bytes.cpp serve/metrics.cpp serve/server.cpp
-               serve/session_pool.cpp)
+               serve/session_pool.cpp ${CMAKE_CURRENT_BINARY_DIR}/debug_page.cpp)
 target_link_libraries(taihri PRIVATE taihri_session taihri_eval taihri_fixture taihri_weights_tools
                       taihri_roofline taihri_opencv_videoio nlohmann_json::nlohmann_json PkgConfig::CPP_HTTPLIB)
 taihri_warnings(taihri)

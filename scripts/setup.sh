@@ -23,6 +23,15 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
+# Chromium runs the one browser test (tests/serve/serve_browser_test.cpp), which skips without it;
+# a machine that cannot install it still builds and tests everything else.
+if ! dpkg-query -W -f='${Status}' chromium 2>/dev/null | grep -q "install ok installed"; then
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium ||
+    echo "setup: chromium could not be installed; the browser test will be skipped"
+fi
+
 XSIMD_VERSION_WANTED="13."
 CACHE="${TAIHRI_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/taihri}"
 XSIMD_ROOT="$CACHE/xsimd13"

@@ -12,6 +12,7 @@
 
 #include "apps/request_json.h"
 #include "apps/serve/deadline_stream.h"
+#include "apps/serve/debug_page.h"
 #include "apps/serve/metrics.h"
 #include "runtime/model/model_file.h"
 #include "taihri/error.h"
@@ -30,7 +31,7 @@ constexpr int kSpareHttpThreads = 8;
 
 const std::map<std::string, std::string>& endpoint_methods() {
   static const std::map<std::string, std::string> methods = {
-      {"/v1/keypoints", "POST"}, {"/health", "GET"}, {"/v1/model", "GET"}, {"/metrics", "GET"}};
+      {"/", "GET"}, {"/v1/keypoints", "POST"}, {"/health", "GET"}, {"/v1/model", "GET"}, {"/metrics", "GET"}};
   return methods;
 }
 
@@ -142,6 +143,9 @@ class KeypointServer::Impl {
     });
     http_.set_logger([this](const httplib::Request&, const httplib::Response& res) { metrics_.count_response(res.status); });
     http_.Post("/v1/keypoints", [this](const httplib::Request& req, httplib::Response& res) { keypoints(req, res); });
+    http_.Get("/", [](const httplib::Request&, httplib::Response& res) {
+      res.set_content(debug_page_html(), "text/html; charset=utf-8");
+    });
     http_.Get("/health", [this](const httplib::Request&, httplib::Response& res) { health(res); });
     http_.Get("/v1/model", [this](const httplib::Request&, httplib::Response& res) {
       res.set_content(model_, "application/json");
@@ -167,8 +171,9 @@ class KeypointServer::Impl {
 
  private:
   bool authorize(const httplib::Request& req, httplib::Response& res) const {
-    // /health stays open, as llama-server's: supervisors probe it without the key.
-    if (options_.api_key.empty() || req.path == "/health") return true;
+    // /health stays open, as llama-server's: supervisors probe it without the key; the debug page
+    // is static (its requests carry the key the user types).
+    if (options_.api_key.empty() || req.path == "/health" || req.path == "/") return true;
     const std::string auth = req.get_header_value("Authorization");
     const std::string scheme = "Bearer ";
     if (auth.size() > scheme.size() && auth.compare(0, scheme.size(), scheme) == 0 &&
