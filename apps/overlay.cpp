@@ -45,6 +45,17 @@ void draw_overlay(cv::Mat& bgr, const KeypointResult& result) {
     const auto& k2 = result.keypoints_2d[i];
     if (!k2.visible) continue;
     cv::Point p(int(std::lround(k2.u)), int(std::lround(k2.v)));
+    const JointConfidence* c = i < result.confidence.size() ? &result.confidence[i] : nullptr;
+    // u and v are chosen from separate distributions, so the 2-sigma region is an axis-aligned
+    // ellipse.
+    if (c && c->has_distributions) {
+      const cv::Size axes(std::max(1, int(std::lround(2 * c->std_px[0]))), std::max(1, int(std::lround(2 * c->std_px[1]))));
+      cv::ellipse(bgr, p, axes, 0, 0, 360, side_colour(k2.name), std::max(1, thickness / 2), cv::LINE_AA);
+    }
+    if (c && c->at_border) {
+      const int r = int(8 * scale);
+      cv::rectangle(bgr, p - cv::Point(r, r), p + cv::Point(r, r), {0, 0, 255}, thickness);
+    }
     cv::circle(bgr, p, int(4 * scale), side_colour(k2.name), cv::FILLED, cv::LINE_AA);
     std::string label = k2.name;
     if (i < result.keypoints_3d.size() && result.keypoints_3d[i].visible) {

@@ -234,6 +234,20 @@ taihri_status taihri_result_joint(const taihri_result* result, int i, const char
   return TAIHRI_OK;
 }
 
+taihri_status taihri_result_joint_confidence(const taihri_result* result, int i, taihri_confidence* out) {
+  if (!result || !out) return invalid("taihri_result_joint_confidence: null argument");
+  const auto& confidence = result->result.keypoints.confidence;
+  if (i < 0 || size_t(i) >= confidence.size()) return invalid("taihri_result_joint_confidence: index out of range");
+  const taihri::JointConfidence& c = confidence[size_t(i)];
+  out->has_distributions = c.has_distributions;
+  for (size_t a = 0; a < 2; ++a) out->std_px[a] = c.std_px[a];
+  for (size_t a = 0; a < 3; ++a) out->std_m[a] = c.std_m[a];
+  out->mass_5 = c.mass_5;
+  out->at_border = c.at_border;
+  out->in_frame = c.in_frame;
+  return TAIHRI_OK;
+}
+
 int taihri_result_box(const taihri_result* result, double box[4]) {
   if (!result || !result->result.keypoints.box) return 0;
   const auto& b = *result->result.keypoints.box;

@@ -48,11 +48,18 @@ struct GroundTruthSample {
   std::map<int, Point2> joints_2d;  // original-image pixels; may be empty
 };
 
+// What a result's "confidence" says of one joint (docs/json-schema.md).
+struct PredictedConfidence {
+  std::optional<Point3> std_m;  // absent without distributions
+  bool in_frame = false;
+};
+
 struct PredictionSample {
   std::string image;
   // The joints the prediction names; nullopt: named but not visible (missing).
   std::map<int, std::optional<Point3>> joints_3d;
   std::map<int, std::optional<Point2>> joints_2d;
+  std::map<int, PredictedConfidence> confidence;  // joints with a non-null "confidence" entry
 };
 
 // One JSON object per non-blank line: {"image": ..., "joints_3d": {name: [x, y, z]},
@@ -70,6 +77,17 @@ struct EvalOptions {
   std::vector<int> joints;
 };
 
+// How well the predicted spreads describe the errors, over matched joints with a confidence.
+struct Calibration {
+  int64_t joints = 0;  // matched joints with a predicted std_m
+  // Spearman rank correlation between |std_m| (the 3D standard deviation's norm) and the 3D error;
+  // NaN for fewer than two joints or a constant side.
+  double spearman_3d = 0;
+  std::array<double, 3> coverage_2std{};  // per axis: share with |error| <= 2 std; NaN when none
+  int64_t in_frame = 0, out_of_frame = 0;  // matched joints by their predicted in_frame
+  double mpjpe_in_frame_mm = 0, mpjpe_out_of_frame_mm = 0;  // NaN when none
+};
+
 struct SetMetrics {
   std::string name;
   int64_t evaluated = 0;  // joints with ground truth that the evaluation expected
@@ -77,6 +95,7 @@ struct SetMetrics {
   int64_t missing = 0;    // evaluated - matched
   double mpjpe_mm = 0;    // over matched joints; NaN when none
   double pck = 0;         // matched joints within pck_mm / evaluated; NaN when none evaluated
+  Calibration calibration;
 };
 
 struct EvalReport {
@@ -91,6 +110,10 @@ struct EvalReport {
   double mpjpe_2d_px = 0;        // NaN when no 2D pair was matched
   double mean_reward_2d = 0;
 };
+
+// Spearman's rank correlation (ties get their average rank); NaN when the sizes differ, there are
+// fewer than two pairs, or one side is constant.
+double spearman(std::span<const double> a, std::span<const double> b);
 
 // Pairs samples by image. Throws taihri::Error on a repeated image on either side or bad options.
 EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,

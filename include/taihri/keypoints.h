@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "taihri/confidence.h"
+
 namespace taihri {
 
 inline constexpr int kJointCount = 22;
@@ -85,7 +87,10 @@ struct KeypointResult {
   // then any others the answer named, in order of appearance.
   std::vector<Keypoint2D> keypoints_2d;
   std::vector<Keypoint3D> keypoints_3d;
-  std::vector<std::string> problems;  // parser problems plus requested joints the answer lacks
+  std::vector<JointConfidence> confidence;  // the same joints again (include/taihri/confidence.h)
+  // Parser problems, requested joints the answer lacks, and "<joint>: <code>: ..." lines for
+  // at_border, out_of_frame and low_confidence joints (docs/json-schema.md).
+  std::vector<std::string> problems;
 };
 
 }  // namespace taihri

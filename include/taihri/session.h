@@ -86,7 +86,10 @@ struct Timings {
 };
 
 struct Result {
-  KeypointResult keypoints;  // raw text, box, 2D pixels and 3D metres, problems
+  KeypointResult keypoints;  // raw text, box, 2D pixels and 3D metres, confidence, problems
+  // Per joint of keypoints (same order), each written coordinate's distribution over the bins;
+  // empty for free-text decoding, which keeps none.
+  std::vector<JointDistributions> distributions;
   InputGeometry geometry;    // how the original image became the model input
   Timings timings;
   std::vector<int> requested_joints;

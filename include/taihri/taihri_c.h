@@ -96,6 +96,16 @@ TAIHRI_C_API int taihri_result_joint_count(const taihri_result* result);
  * camera-frame metres (x, y, z) and visibility flags (0 or 1). */
 TAIHRI_C_API taihri_status taihri_result_joint(const taihri_result* result, int i, const char** name, double uv[2], double xyz[3],
                                   int* visible_2d, int* visible_3d);
+/* How far to trust joint i (taihri::JointConfidence; docs/json-schema.md, "confidence"). */
+typedef struct {
+  int has_distributions; /* 0: std_px, std_m and mass_5 are unknown (0), e.g. free-text decoding */
+  double std_px[2];      /* standard deviation of u, v in original-image pixels */
+  double std_m[3];       /* of x, y, z in metres */
+  double mass_5;         /* smallest probability within +-5 bins of a written bin, over the coordinates */
+  int at_border;         /* a written bin is 0 or 999 */
+  int in_frame;          /* the 2D point, and the 3D point's projection, inside the original image */
+} taihri_confidence;
+TAIHRI_C_API taihri_status taihri_result_joint_confidence(const taihri_result* result, int i, taihri_confidence* out);
 /* 1 and the box in original-image pixels when the answer has one, else 0. */
 TAIHRI_C_API int taihri_result_box(const taihri_result* result, double box[4]);
 TAIHRI_C_API double taihri_result_total_ms(const taihri_result* result);

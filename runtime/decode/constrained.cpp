@@ -4,6 +4,7 @@
 #include <chrono>
 #include <unordered_set>
 
+#include "runtime/decode/bin_distribution.h"
 #include "runtime/decode/sampling.h"
 #include "taihri/error.h"
 
@@ -39,13 +40,14 @@ RopeIndex extended_rope(const RopeIndex& prompt, int64_t first, int64_t extra) {
 // Each pass already knows the set the next choice is made from, so with sparse_logits its lm_head
 // computes only those rows; a sampled token and the forced run after it go through the decoder
 // together.
-std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
-                                        std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
-                                        const VisionFeatures* image, const RopeIndex& uncached_rope,
-                                        const ConstrainedOptions& options, ConstrainedStats& stats) {
+ConstrainedAnswer decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
+                                     std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
+                                     const VisionFeatures* image, const RopeIndex& uncached_rope,
+                                     const ConstrainedOptions& options, ConstrainedStats& stats) {
   const int64_t cached = text.cache_len();
   if (cached >= int64_t(prompt.size())) throw Error("the cache already holds the whole prompt");
   const std::span<const int64_t> uncached = prompt.subspan(size_t(cached));
+  BinDistributionRecorder recorder(*grammar, bin_value);
   grammar::GrammarState state(std::move(grammar), options.request);
   const float penalty = options.repetition_penalty;
   std::unordered_set<int64_t> seen(prompt.begin(), prompt.end());
@@ -79,7 +81,9 @@ std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const
   std::vector<int64_t> pending;
   std::vector<float> scores;
   auto append = [&](int32_t id) {
+    const int digits_before = state.bin_digits();
     state.advance(id);
+    recorder.appended(id, digits_before, state.bin_digits());
     out.push_back(id);
     seen.insert(id);
     pending.push_back(id);
@@ -125,20 +129,25 @@ std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const
       pending.clear();
     }
     scores.resize(allowed.ids.size());
-    bool all_bins = options.bins == BinChoice::kMedian && allowed.ids.size() > 1;
     for (size_t i = 0; i < allowed.ids.size(); ++i) {
       const int32_t id = allowed.ids[i];
       float s = logits[sparse ? i : size_t(id)];
       if (penalty != 1.0f && seen.count(id)) s = penalised_logit(s, penalty);
       scores[i] = s;
-      all_bins = all_bins && bin_value[size_t(id)] >= 0;
     }
-    append(all_bins ? grammar::median_bin(scores, allowed.ids, bin_value)
-                    : grammar::argmax_sparse(scores, allowed.ids));
+    const std::vector<float>* bins = recorder.choice(state, scores, allowed.ids);
+    if (bins && options.bins == BinChoice::kMedian) {
+      const int median = median_of(*bins);
+      const auto at = std::find_if(allowed.ids.begin(), allowed.ids.end(),
+                                   [&](int32_t id) { return bin_value[size_t(id)] == median; });
+      append(*at);
+    } else {
+      append(grammar::argmax_sparse(scores, allowed.ids));
+    }
   }
   if (!prefilled) throw Error("the grammar finished before the first choice");
   stats.decode_ms = ms_since(t_decode);
-  return out;
+  return {std::move(out), recorder.take()};
 }
 
 }  // namespace taihri

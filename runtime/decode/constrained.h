@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "runtime/decode/grammar.h"
+#include "taihri/confidence.h"
 #include "runtime/qwen3vl/text.h"
 
 namespace taihri {
@@ -33,16 +34,22 @@ struct ConstrainedStats {
   int64_t sparse_heads = 0;    // passes (the prefill included) whose lm_head ran on allowed rows only
 };
 
-// Runs the prompt through `text` as the first pass and decodes the answer; returns the generated
-// ids, the end token included. The session's cache may already hold the prompt's first
+struct ConstrainedAnswer {
+  std::vector<int64_t> tokens;  // the generated ids, the end token included
+  // Every bin the answer writes (box, 2D, 3D, in writing order): its distribution at the step that
+  // chose it, from the same scores as the choice (a forced bin is certain).
+  std::vector<BinDistribution> bins;
+};
+
+// Runs the prompt through `text` as the first pass and decodes the answer. The session's cache may already hold the prompt's first
 // text.cache_len() ids (a frame's prefix, for several questions): the first pass runs the rest,
 // with `image` at its image pads (null when there are none) and positions `uncached_rope`; the
 // repetition penalty still sees the whole prompt. `bin_value` is grammar::bin_values(*grammar).
 // The session's cache holds the prompt and the answer afterwards. Throws taihri::Error as
 // GrammarState does (e.g. a budget too small).
-std::vector<int64_t> decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
-                                        std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
-                                        const VisionFeatures* image, const RopeIndex& uncached_rope,
-                                        const ConstrainedOptions& options, ConstrainedStats& stats);
+ConstrainedAnswer decode_constrained(TextSession& text, std::shared_ptr<const grammar::Grammar> grammar,
+                                     std::span<const int16_t> bin_value, std::span<const int64_t> prompt,
+                                     const VisionFeatures* image, const RopeIndex& uncached_rope,
+                                     const ConstrainedOptions& options, ConstrainedStats& stats);
 
 }  // namespace taihri

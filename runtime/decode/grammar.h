@@ -96,6 +96,9 @@ class Grammar {
   const GrammarStats& stats() const;
   int32_t end_token() const;
   int32_t logits_width() const;
+  // The digit an ordinary token's text starts with (0..9), or -1; id < logits_width(). Inside a
+  // digit-spelled bin it tells a digit from the closing '>'.
+  int leading_digit(int32_t id) const;
   // Token id of an added token that is a lexeme of the language (e.g. "<|kpt2d_start|>"), or
   // nullopt when the lexeme is spelled with ordinary tokens in this vocabulary.
   std::optional<int32_t> atomic_token(std::string_view lexeme) const;
@@ -125,6 +128,9 @@ class GrammarState {
   std::span<const int32_t> forced();
 
   bool finished() const;          // the end token has been emitted
+  // Inside a digit-spelled bin (after its '<'): how many digits it has so far (0..3); -1
+  // elsewhere, and always in a vocabulary with whole-bin tokens.
+  int bin_digits() const;
   int64_t tokens_used() const;
   int64_t tokens_left() const;
   // Tokens of the shortest valid completion from here (0 once finished).
@@ -179,11 +185,5 @@ int32_t argmax_sparse(std::span<const float> values, std::span<const int32_t> id
 // Per id of the grammar's vocabulary (logits_width entries): the value N of the whole-bin added
 // token <N>, or -1. All -1 where the vocabulary spells bins with ordinary digit tokens.
 std::vector<int16_t> bin_values(const Grammar& grammar);
-// The median bin of softmax(values) over ids (values[i] is the logit of ids[i], every id a bin
-// token of `bin_value`): the first bin, in value order, at which the cumulative probability
-// reaches one half. Unlike the argmax it stays inside the body of a spread distribution when a
-// sharp mode sits elsewhere (a clipped border bin). Throws taihri::Error when an id is no bin.
-int32_t median_bin(std::span<const float> values, std::span<const int32_t> ids,
-                   std::span<const int16_t> bin_value);
 
 }  // namespace taihri::grammar

@@ -429,6 +429,7 @@ Grammar::~Grammar() = default;
 const GrammarStats& Grammar::stats() const { return tables_->stats; }
 int32_t Grammar::end_token() const { return tables_->end_token; }
 int32_t Grammar::logits_width() const { return tables_->logits_width; }
+int Grammar::leading_digit(int32_t id) const { return tables_->leading_digit[size_t(id)]; }
 
 std::optional<int32_t> Grammar::atomic_token(std::string_view lexeme) const {
   auto it = tables_->atomic.find(std::string(lexeme));
@@ -446,6 +447,13 @@ std::shared_ptr<const Grammar> Grammar::compile(const Vocabulary& v, std::string
   auto t = std::make_unique<Tables>();
   t->logits_width = v.logits_width;
   t->encode = v.encode;
+  t->leading_digit.assign(size_t(v.logits_width), -1);
+  for (size_t id = 0; id < v.bytes.size(); ++id) {
+    const std::string& b = v.bytes[id];
+    if (v.kinds[id] == TokenKind::kOrdinary && !b.empty() && b[0] >= '0' && b[0] <= '9') {
+      t->leading_digit[id] = int8_t(b[0] - '0');
+    }
+  }
   // Added tokens that are lexemes of the language; the first id wins for a repeated content.
   std::unordered_map<std::string, int32_t> added;
   for (size_t id = 0; id < v.bytes.size(); ++id) {
@@ -491,7 +499,7 @@ std::shared_ptr<const Grammar> Grammar::compile(const Vocabulary& v, std::string
   for (const TemplateState& s : t->states) template_bytes += bytes_of(s.edges) + int64_t(sizeof(s));
   st.table_bytes = template_bytes + bytes_of(t->edge_begin) + bytes_of(t->edge_token) +
                    bytes_of(t->edge_dest) + bytes_of(t->edge_event) +
-                   bytes_of(t->edge_event_count) + bytes_of(t->edge_length) +
+                   bytes_of(t->edge_event_count) + bytes_of(t->edge_length) + bytes_of(t->leading_digit) +
                    bytes_of(t->events) + bytes_of(t->constrained) + bytes_of(t->dist);
   return std::shared_ptr<const Grammar>(new Grammar(std::move(t)));
 }

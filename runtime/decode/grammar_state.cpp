@@ -357,6 +357,17 @@ std::span<const int32_t> GrammarState::forced() {
 }
 
 bool GrammarState::finished() const { return state_ == t_->final_state; }
+int GrammarState::bin_digits() const {
+  // Role phases of a spelled bin (grammar_compile.cpp, Builder::bin): 1 after '<', 2 after a
+  // leading 0, 3..5 after 1..3 digits.
+  switch (t_->states[size_t(state_)].role.phase) {
+    case 1: return 0;
+    case 2: case 3: return 1;
+    case 4: return 2;
+    case 5: return 3;
+    default: return -1;
+  }
+}
 int64_t GrammarState::tokens_used() const { return used_; }
 int64_t GrammarState::tokens_left() const { return budget_ - used_; }
 int64_t GrammarState::shortest_completion() const { return estimate(state_, context_); }
@@ -403,29 +414,6 @@ std::vector<int16_t> bin_values(const Grammar& grammar) {
     if (auto id = grammar.atomic_token(lexeme)) value[size_t(*id)] = int16_t(n);
   }
   return value;
-}
-
-int32_t median_bin(std::span<const float> values, std::span<const int32_t> ids,
-                   std::span<const int16_t> bin_value) {
-  if (ids.empty() || values.size() != ids.size()) throw Error("median_bin: bad sizes");
-  std::vector<std::pair<int16_t, size_t>> order(ids.size());
-  for (size_t i = 0; i < ids.size(); ++i) {
-    const int32_t id = ids[i];
-    if (id < 0 || size_t(id) >= bin_value.size() || bin_value[size_t(id)] < 0) {
-      throw Error("median_bin: id " + std::to_string(id) + " is not a bin token");
-    }
-    order[i] = {bin_value[size_t(id)], i};
-  }
-  std::sort(order.begin(), order.end());
-  const float top = *std::max_element(values.begin(), values.end());
-  double total = 0;
-  for (float v : values) total += std::exp(double(v) - top);
-  double cumulative = 0;
-  for (const auto& [value, i] : order) {
-    cumulative += std::exp(double(values[i]) - top);
-    if (cumulative >= 0.5 * total) return ids[i];
-  }
-  return ids[order.back().second];
 }
 
 }  // namespace taihri::grammar

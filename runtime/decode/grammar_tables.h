@@ -78,6 +78,7 @@ struct Grammar::Tables {
   std::vector<uint32_t> edge_event;  // first event in `events`
   std::vector<uint8_t> edge_event_count;
   std::vector<uint16_t> edge_length;  // bytes of the token (0 for added tokens)
+  std::vector<int8_t> leading_digit;  // per id: the digit an ordinary token starts with, or -1
   std::vector<Event> events;
   std::vector<uint8_t> constrained;   // state has an edge with events
   std::vector<int16_t> dist;          // [kRows][states] tokens to the section's exit

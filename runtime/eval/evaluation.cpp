@@ -1,5 +1,6 @@
 #include "taihri/evaluation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -113,10 +114,62 @@ double distance(const std::array<double, N>& a, const std::array<double, N>& b) 
   return std::sqrt(sum);
 }
 
+// One matched joint's prediction as the calibration sees it.
+struct CalibrationSample {
+  double error_mm = 0;
+  std::optional<PredictedConfidence> confidence;
+  Point3 axis_error{};  // |predicted - true| per axis, metres
+};
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+Calibration calibrate(std::span<const CalibrationSample> samples) {
+  Calibration c;
+  std::vector<double> spread, error;
+  std::array<int64_t, 3> covered{};
+  double in_sum = 0, out_sum = 0;
+  for (const CalibrationSample& s : samples) {
+    if (!s.confidence) continue;
+    if (s.confidence->in_frame) {
+      ++c.in_frame;
+      in_sum += s.error_mm;
+    } else {
+      ++c.out_of_frame;
+      out_sum += s.error_mm;
+    }
+    if (!s.confidence->std_m) continue;
+    const Point3& std_m = *s.confidence->std_m;
+    ++c.joints;
+    spread.push_back(std::sqrt(std_m[0] * std_m[0] + std_m[1] * std_m[1] + std_m[2] * std_m[2]));
+    error.push_back(s.error_mm);
+    for (size_t a = 0; a < 3; ++a) covered[a] += s.axis_error[a] <= 2 * std_m[a];
+  }
+  c.spearman_3d = spearman(spread, error);
+  for (size_t a = 0; a < 3; ++a) c.coverage_2std[a] = c.joints ? double(covered[a]) / c.joints : kNaN;
+  c.mpjpe_in_frame_mm = c.in_frame ? in_sum / c.in_frame : kNaN;
+  c.mpjpe_out_of_frame_mm = c.out_of_frame ? out_sum / c.out_of_frame : kNaN;
+  return c;
+}
+
+std::vector<double> ranks(std::span<const double> v) {
+  std::vector<size_t> order(v.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return v[a] < v[b]; });
+  std::vector<double> rank(v.size());
+  for (size_t i = 0; i < order.size();) {
+    size_t j = i;
+    while (j + 1 < order.size() && v[order[j + 1]] == v[order[i]]) ++j;
+    for (size_t k = i; k <= j; ++k) rank[order[k]] = (double(i) + double(j)) / 2 + 1;
+    i = j + 1;
+  }
+  return rank;
+}
+
 struct Accumulator {
   SetMetrics metrics;
   double error_sum_mm = 0;
   int64_t within = 0;
+  std::vector<CalibrationSample> calibration;
 
   void add_missing() {
     ++metrics.evaluated;
@@ -129,7 +182,7 @@ struct Accumulator {
     within += error_mm < threshold_mm ? 1 : 0;
   }
   SetMetrics finish() {
-    constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+    metrics.calibration = calibrate(calibration);
     metrics.mpjpe_mm = metrics.matched ? error_sum_mm / metrics.matched : kNaN;
     metrics.pck = metrics.evaluated ? double(within) / metrics.evaluated : kNaN;
     return metrics;
@@ -137,6 +190,20 @@ struct Accumulator {
 };
 
 }  // namespace
+
+double spearman(std::span<const double> a, std::span<const double> b) {
+  if (a.size() != b.size() || a.size() < 2) return kNaN;
+  const std::vector<double> ra = ranks(a), rb = ranks(b);
+  const double mean = (double(a.size()) + 1) / 2;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    sab += (ra[i] - mean) * (rb[i] - mean);
+    saa += (ra[i] - mean) * (ra[i] - mean);
+    sbb += (rb[i] - mean) * (rb[i] - mean);
+  }
+  if (saa == 0 || sbb == 0) return kNaN;
+  return sab / std::sqrt(saa * sbb);
+}
 
 std::vector<GroundTruthSample> read_ground_truth_jsonl(const std::string& path) {
   std::vector<GroundTruthSample> samples;
@@ -167,6 +234,17 @@ std::vector<PredictionSample> read_predictions_jsonl(const std::string& path) {
     s.joints_3d = optional_points<3>(doc["keypoints_3d"], where);
     if (doc.contains("keypoints_2d") && doc["keypoints_2d"].is_object()) {
       s.joints_2d = optional_points<2>(doc["keypoints_2d"], where);
+    }
+    if (doc.contains("confidence") && doc["confidence"].is_object()) {
+      for (const auto& [name, value] : doc["confidence"].items()) {
+        if (!value.is_object()) continue;
+        const std::string at = where + ": confidence of " + name;
+        PredictedConfidence c;
+        if (value.contains("std_m") && !value["std_m"].is_null()) c.std_m = json_io::point<3>(value["std_m"], at);
+        if (!value.contains("in_frame") || !value["in_frame"].is_boolean()) throw Error(at + ": no in_frame flag");
+        c.in_frame = value["in_frame"].get<bool>();
+        s.confidence[joint_of(name, where)] = c;
+      }
     }
     samples.push_back(std::move(s));
   });
@@ -217,13 +295,21 @@ EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
         if (auto it = pred->joints_3d.find(joint); it != pred->joints_3d.end()) p = it->second;
       }
       std::optional<double> error_mm;
+      CalibrationSample calibration;
       if (p) {
         errors_3d.push_back(distance(*p, g->second));
         error_mm = errors_3d.back() * 1000.0;
+        calibration.error_mm = *error_mm;
+        for (size_t a = 0; a < 3; ++a) calibration.axis_error[a] = std::abs((*p)[a] - g->second[a]);
+        if (auto c = pred->confidence.find(joint); c != pred->confidence.end()) calibration.confidence = c->second;
       }
       const auto add = [&](Accumulator& acc) {
-        if (error_mm) acc.add(*error_mm, options.pck_mm);
-        else acc.add_missing();
+        if (error_mm) {
+          acc.add(*error_mm, options.pck_mm);
+          acc.calibration.push_back(calibration);
+        } else {
+          acc.add_missing();
+        }
       };
       add(overall);
       for (size_t s = 0; s < sets.size(); ++s) {
@@ -256,7 +342,6 @@ EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
     per_set[s].metrics.name = std::string(sets[s].name);
     report.sets.push_back(per_set[s].finish());
   }
-  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   report.mean_reward_3d = report.samples ? reward_3d_sum / report.samples : kNaN;
   report.mpjpe_2d_px = pairs_2d ? error_2d_sum / pairs_2d : kNaN;
   report.mean_reward_2d = report.samples_2d ? reward_2d_sum / report.samples_2d : kNaN;
@@ -270,9 +355,20 @@ nlohmann::ordered_json number_or_null(double v) {
 }
 
 nlohmann::ordered_json set_json(const SetMetrics& m) {
-  return {{"mpjpe_mm", number_or_null(m.mpjpe_mm)}, {"pck", number_or_null(m.pck)},
-          {"evaluated", m.evaluated},                {"matched", m.matched},
-          {"missing", m.missing}};
+  nlohmann::ordered_json out = {{"mpjpe_mm", number_or_null(m.mpjpe_mm)}, {"pck", number_or_null(m.pck)},
+                                {"evaluated", m.evaluated},                {"matched", m.matched},
+                                {"missing", m.missing}};
+  const Calibration& c = m.calibration;
+  if (c.in_frame + c.out_of_frame > 0) {
+    out["calibration"] = {
+        {"joints", c.joints},
+        {"spearman_3d", number_or_null(c.spearman_3d)},
+        {"coverage_2std", {number_or_null(c.coverage_2std[0]), number_or_null(c.coverage_2std[1]),
+                           number_or_null(c.coverage_2std[2])}},
+        {"in_frame", {{"matched", c.in_frame}, {"mpjpe_mm", number_or_null(c.mpjpe_in_frame_mm)}}},
+        {"out_of_frame", {{"matched", c.out_of_frame}, {"mpjpe_mm", number_or_null(c.mpjpe_out_of_frame_mm)}}}};
+  }
+  return out;
 }
 
 nlohmann::ordered_json reward_json(const RewardOptions& o) {

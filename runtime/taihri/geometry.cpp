@@ -32,6 +32,31 @@ int nearest_bin(double unit) {
   return bin >= kBinCount - 1 ? kBinCount - 1 : static_cast<int>(bin);
 }
 
+bool is_border(int bin) { return bin == 0 || bin == kBinCount - 1; }
+
+bool inside_image(double u, double v, const InputGeometry& g) {
+  return u >= 0 && u <= g.original_width && v >= 0 && v <= g.original_height;
+}
+
+// The flags of include/taihri/confidence.h from the written bins.
+JointConfidence joint_flags(const ParsedJoint& joint, const Keypoint2D& k2, const Keypoint3D& k3,
+                            const InputGeometry& g) {
+  JointConfidence c;
+  bool in_frame = k2.visible || k3.visible;
+  if (joint.bins_2d) {
+    const bool border = std::any_of(joint.bins_2d->begin(), joint.bins_2d->end(), is_border);
+    c.at_border = border;
+    in_frame = in_frame && !border && inside_image(k2.u, k2.v, g);
+  }
+  if (joint.bins_3d) {
+    c.at_border = c.at_border || std::any_of(joint.bins_3d->begin(), joint.bins_3d->end(), is_border);
+    const Intrinsics& k = g.intrinsics;
+    in_frame = in_frame && k3.z > 0 && inside_image(k.fx * k3.x / k3.z + k.cx, k.fy * k3.y / k3.z + k.cy, g);
+  }
+  c.in_frame = in_frame;
+  return c;
+}
+
 }  // namespace
 
 void validate_intrinsics(const Intrinsics& k) {
@@ -156,6 +181,7 @@ KeypointResult decode_answer(const ParsedAnswer& answer, std::string raw_text,
     const std::string name(kJointNames[static_cast<size_t>(j)]);
     Keypoint2D k2{name};
     Keypoint3D k3{name};
+    JointConfidence c;
     auto it = by_joint.find(j);
     if (it == by_joint.end()) {
       result.problems.push_back(name + " was requested but is not in the answer");
@@ -168,9 +194,19 @@ KeypointResult decode_answer(const ParsedAnswer& answer, std::string raw_text,
         const auto p = bins_to_metres(*it->second->bins_3d, volume);
         k3 = Keypoint3D{name, p[0], p[1], p[2], true};
       }
+      c = joint_flags(*it->second, k2, k3, geometry);
+      if (c.at_border) {
+        result.problems.push_back(name + ": at_border: a written bin is 0 or 999; the joint may lie beyond the " +
+                                  "image or the volume");
+      }
+      if ((k2.visible || k3.visible) && !c.in_frame) {
+        result.problems.push_back(name + ": out_of_frame: not inside the " + std::to_string(geometry.original_width) +
+                                  "x" + std::to_string(geometry.original_height) + " image");
+      }
     }
     result.keypoints_2d.push_back(std::move(k2));
     result.keypoints_3d.push_back(std::move(k3));
+    result.confidence.push_back(c);
   }
   return result;
 }

@@ -16,6 +16,19 @@ Json intrinsics_json(const Intrinsics& k) {
 
 Json point_json(const std::array<double, 3>& p) { return Json::array({p[0], p[1], p[2]}); }
 
+// null for a joint the answer does not have; the spreads and mass are null without distributions.
+Json confidence_json(const JointConfidence& c, const Keypoint2D& k2, const Keypoint3D& k3) {
+  if (!k2.visible && !k3.visible && !c.has_distributions) return nullptr;
+  Json out = Json::object();
+  const bool known = c.has_distributions;
+  out["std_px"] = known && k2.visible ? Json::array({c.std_px[0], c.std_px[1]}) : Json(nullptr);
+  out["std_m"] = known && k3.visible ? point_json(c.std_m) : Json(nullptr);
+  out["mass_5"] = known ? Json(c.mass_5) : Json(nullptr);
+  out["at_border"] = c.at_border;
+  out["in_frame"] = c.in_frame;
+  return out;
+}
+
 }  // namespace
 
 namespace {
@@ -38,6 +51,12 @@ Json result_json(const KeypointResult& result, const InputGeometry& geometry, co
     k3[k.name] = k.visible ? point_json({k.x, k.y, k.z}) : Json(nullptr);
   }
   out["keypoints_3d"] = std::move(k3);
+  Json confidence = Json::object();
+  for (size_t i = 0; i < result.confidence.size(); ++i) {
+    confidence[result.keypoints_2d[i].name] =
+        confidence_json(result.confidence[i], result.keypoints_2d[i], result.keypoints_3d[i]);
+  }
+  out["confidence"] = std::move(confidence);
   if (options.extrinsics) {
     Json robot = Json::object();
     for (const Keypoint3D& k : result.keypoints_3d) {

@@ -303,6 +303,7 @@ Result Session::Impl::ask(EncodedFrame::State& frame, const Question& question) 
       cached);
   const std::span<const int64_t> uncached = std::span<const int64_t>(ids).subspan(size_t(cached));
   std::vector<int64_t> generated;
+  std::vector<BinDistribution> written_bins;
   if (options.constrained) {
     // The question's prefill is the first pass of the constrained decoder (its logits can be
     // sparse too).
@@ -319,7 +320,9 @@ Result Session::Impl::ask(EncodedFrame::State& frame, const Question& question) 
     c.jump_forward = options.jump_forward;
     c.sparse_logits = options.sparse_logits;
     ConstrainedStats stats;
-    generated = decode_constrained(*text, grammar, bin_value, ids, nullptr, rope, c, stats);
+    ConstrainedAnswer answer = decode_constrained(*text, grammar, bin_value, ids, nullptr, rope, c, stats);
+    generated = std::move(answer.tokens);
+    written_bins = std::move(answer.bins);
     result.timings.prefill_ms = prefix_ms + stats.prefill_ms;
     result.timings.decode_ms = stats.decode_ms;
     result.timings.forward_passes = stats.forward_passes;
@@ -341,7 +344,18 @@ Result Session::Impl::ask(EncodedFrame::State& frame, const Question& question) 
 
   std::vector<int32_t> out_ids(generated.begin(), generated.end());
   std::string raw = tokenizer->decode(out_ids, false);
-  result.keypoints = decode_text(raw, result.geometry, interaction_volume(config.task), joints);
+  const ParsedAnswer parsed = parse_answer(raw);
+  const InteractionVolume volume = interaction_volume(config.task);
+  result.keypoints = decode_answer(parsed, raw, result.geometry, volume, joints);
+  if (options.constrained) {
+    // A constrained answer is canonical, so its bins are the recorded ones one for one; a
+    // vocabulary whose tokens hide digits from the recorder leaves the joints without spreads
+    // rather than with wrong ones (has_distributions false).
+    if (auto by_joint = distributions_of_joints(parsed, result.keypoints, written_bins)) {
+      result.distributions = std::move(*by_joint);
+      apply_distributions(result.keypoints, result.distributions, result.geometry, volume);
+    }
+  }
   result.timings.total_ms = frame_ms + ms_since(start);
   return result;
 }

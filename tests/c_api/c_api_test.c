@@ -60,7 +60,15 @@ int main(int argc, char** argv) {
     CHECK(v2 == 1 && v3 == 1);
     CHECK(xyz[2] >= 0 && xyz[2] <= 4 && isfinite(uv[0]));
     CHECK(taihri_result_joint(result, 3, &name, uv, xyz, &v2, &v3) == TAIHRI_ERROR_INVALID_ARGUMENT);
+    taihri_confidence confidence;
+    CHECK(taihri_result_joint_confidence(result, 2, &confidence) == TAIHRI_OK);
+    CHECK(confidence.has_distributions == 1);
+    CHECK(confidence.mass_5 > 0 && confidence.mass_5 <= 1);
+    CHECK(confidence.std_px[0] >= 0 && confidence.std_m[2] >= 0 && isfinite(confidence.std_m[2]));
+    CHECK(taihri_result_joint_confidence(result, 3, &confidence) == TAIHRI_ERROR_INVALID_ARGUMENT);
+    CHECK(taihri_result_joint_confidence(result, 0, NULL) == TAIHRI_ERROR_INVALID_ARGUMENT);
     CHECK(strstr(taihri_result_json(result), "\"keypoints_3d\"") != NULL);
+    CHECK(strstr(taihri_result_json(result), "\"mass_5\"") != NULL);
     CHECK(strstr(taihri_result_raw_text(result), "<|kpt3d_end|>") != NULL);
     CHECK(taihri_result_total_ms(result) > 0);
     taihri_result_free(result);

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "oracle.h"
+#include "runtime/decode/bin_distribution.h"
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
 #include "vocabularies.h"
@@ -410,17 +411,20 @@ TEST(BinDecoding, MedianStaysInTheBodyOfASpreadDistribution) {
   logits[0] = std::log(0.30f);
   for (int n = 400; n < 600; ++n) logits[size_t(n)] = std::log(0.70f / 200);
   EXPECT_EQ(argmax_sparse(logits, ids), bin0);
-  EXPECT_EQ(value[size_t(median_bin(logits, ids, value))], 457);
+  const auto median = [&](std::span<const float> v, std::span<const int32_t> of) {
+    return median_of(whole_bin_softmax(v, of, value));
+  };
+  EXPECT_EQ(median(logits, ids), 457);
   // A symmetric single mode: median = argmax.
   for (int n = 0; n < 1000; ++n) logits[size_t(n)] = -0.5f * float((n - 612) * (n - 612)) / 25.0f;
-  EXPECT_EQ(median_bin(logits, ids, value), argmax_sparse(logits, ids));
+  EXPECT_EQ(ids[size_t(median(logits, ids))], argmax_sparse(logits, ids));
   // The order of the ids does not matter; a subset is its own distribution.
   std::vector<int32_t> some = {ids[900], ids[10], ids[500]};
   const std::vector<float> some_logits = {0.0f, 0.0f, 0.0f};
-  EXPECT_EQ(median_bin(some_logits, some, value), ids[500]);
+  EXPECT_EQ(median(some_logits, some), 500);
   const std::vector<int32_t> not_bins = {151693, ids[3]};
-  EXPECT_THROW(median_bin(std::vector<float>{0.0f, 0.0f}, not_bins, value), Error);
-  EXPECT_THROW(median_bin(std::vector<float>{0.0f}, some, value), Error);
+  EXPECT_THROW(median(std::vector<float>{0.0f, 0.0f}, not_bins), Error);
+  EXPECT_THROW(median(std::vector<float>{0.0f}, some), Error);
 }
 
 }  // namespace

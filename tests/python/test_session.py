@@ -55,6 +55,13 @@ class SessionTest(unittest.TestCase):
         self.assertEqual(without_run_details(answer),
                          without_run_details(cli_answer(path, meta, "--prompt", meta["prompt"])))
         self.assertEqual(set(answer["timings_ms"]), {"preprocess", "vision", "prefill", "decode", "total"})
+        self.assertEqual(list(answer["confidence"]), list(answer["keypoints_3d"]))
+        for name, confidence in answer["confidence"].items():
+            if answer["keypoints_3d"][name] is None:
+                continue
+            self.assertEqual(set(confidence), {"std_px", "std_m", "mass_5", "at_border", "in_frame"})
+            self.assertEqual(len(confidence["std_m"]), 3)
+            self.assertTrue(0 < confidence["mass_5"] <= 1)
 
     def test_task_extrinsics_and_bgr_match_the_cli(self):
         path, rgb, meta = frame(1)

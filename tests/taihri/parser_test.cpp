@@ -186,8 +186,10 @@ TEST(Decode, RequestedJointsFirstAndMissingReported) {
   EXPECT_DOUBLE_EQ(r.keypoints_3d[1].z, 4.0);
   EXPECT_EQ(r.keypoints_3d[2].name, "left_wrist");
   EXPECT_DOUBLE_EQ(r.keypoints_3d[2].x, -2.5);
-  ASSERT_EQ(r.problems.size(), 1u);
+  // Then both joints' border and frame codes (tests/taihri/confidence_test.cpp).
+  ASSERT_EQ(r.problems.size(), 5u);
   EXPECT_EQ(r.problems[0], "head was requested but is not in the answer");
+  EXPECT_EQ(r.problems[1].rfind("right_wrist: at_border: ", 0), 0u);
 }
 
 }  // namespace
