@@ -6,7 +6,8 @@
         print(answer["keypoints_3d"])
 
 `run` returns the JSON object `taihri run --json` writes (docs/json-schema.md) as a dict, less
-"image". Errors raise taihri.Error with the library's message.
+"image"; answer["confidence"][joint] says how far to trust each joint (std_px, std_m, mass_5,
+at_border, in_frame). Errors raise taihri.Error with the library's message.
 
 The library is found through $TAIHRI_LIBRARY (a path to libtaihri.so), else the dynamic
 loader's search path (an installed libtaihri.so.0 or libtaihri.so).

@@ -1,5 +1,7 @@
 #include "taihri/result_json.h"
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "taihri/session.h"
@@ -52,7 +54,8 @@ Json result_json(const KeypointResult& result, const InputGeometry& geometry, co
   }
   out["keypoints_3d"] = std::move(k3);
   Json confidence = Json::object();
-  for (size_t i = 0; i < result.confidence.size(); ++i) {
+  const size_t joints = std::min({result.confidence.size(), result.keypoints_2d.size(), result.keypoints_3d.size()});
+  for (size_t i = 0; i < joints; ++i) {
     confidence[result.keypoints_2d[i].name] =
         confidence_json(result.confidence[i], result.keypoints_2d[i], result.keypoints_3d[i]);
   }

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -21,6 +22,7 @@
 
 #include "taihri/evaluation.h"
 #include "taihri/keypoints.h"
+#include "taihri/result_json.h"
 #include "taihri/session.h"
 
 namespace {
@@ -122,6 +124,30 @@ struct Evaluation {
   bool whole_set = false;
 };
 
+// The calibration of the answers' confidence (issue 26; docs/demo-model.md), through the files
+// `taihri eval` reads: each configuration's result JSON lines and ground truth.
+void print_calibration(const std::string& format, const std::map<std::string, std::string>& predictions,
+                       const std::map<std::string, std::string>& truth) {
+  std::printf("%s calibration: Spearman(|std_m|, 3D error), share inside +-2 std (x, y, z), G-MPJPE mm "
+              "in frame (joints) / out of frame (joints)\n",
+              format.c_str());
+  const std::filesystem::path dir = std::filesystem::temp_directory_path();
+  for (const auto& set : body_part_sets()) {
+    const std::string name(set.name);
+    const std::string pred_path = (dir / ("demo-calibration-" + format + "-" + name + "-pred.jsonl")).string();
+    const std::string gt_path = (dir / ("demo-calibration-" + format + "-" + name + "-gt.jsonl")).string();
+    std::ofstream(pred_path) << predictions.at(name);
+    std::ofstream(gt_path) << truth.at(name);
+    EvalOptions options;
+    options.joints = set.joints;
+    const EvalReport report = taihri::evaluate(read_ground_truth_jsonl(gt_path), read_predictions_jsonl(pred_path), options);
+    const Calibration& c = report.overall.calibration;
+    std::printf("%-8s %6.3f   %5.1f%% %5.1f%% %5.1f%%   %5.0f (%lld) / %5.0f (%lld)\n", name.c_str(), c.spearman_3d,
+                100 * c.coverage_2std[0], 100 * c.coverage_2std[1], 100 * c.coverage_2std[2], c.mpjpe_in_frame_mm,
+                static_cast<long long>(c.in_frame), c.mpjpe_out_of_frame_mm, static_cast<long long>(c.out_of_frame));
+  }
+}
+
 Evaluation evaluate(const std::string& format) {
   const std::vector<LabelledImage> all = read_labels();
   if (all.size() < 200) throw std::runtime_error("the held-out set has fewer than 200 images");
@@ -131,6 +157,7 @@ Evaluation evaluate(const std::string& format) {
   std::map<std::string, ConfigErrors>& configs = evaluation.configs;
   const Baseline baseline = read_baseline();
   auto session = Session::open(kConverted + "/taihri-demo-" + format + ".taihri");
+  std::map<std::string, std::string> prediction_lines, truth_lines;
   for (const auto& image : images) {
     cv::Mat rgb = read_rgb(image.file);
     for (const auto& set : body_part_sets()) {
@@ -139,6 +166,16 @@ Evaluation evaluate(const std::string& format) {
       request.intrinsics = image.intrinsics;
       for (int j : set.joints) request.joints.emplace_back(kJointNames[size_t(j)]);
       Result result = session->run(request);
+      ResultJsonOptions json;
+      json.image = image.file;
+      json.indent = -1;
+      prediction_lines[std::string(set.name)] += result_to_json(result, json) + "\n";
+      nlohmann::json truth = {{"image", image.file}, {"joints_3d", nlohmann::json::object()}};
+      for (int j : set.joints) {
+        const Vec3& p = image.joints_3d[size_t(j)];
+        truth["joints_3d"][std::string(kJointNames[size_t(j)])] = {p.x, p.y, p.z};
+      }
+      truth_lines[std::string(set.name)] += truth.dump() + "\n";
       ConfigErrors& c = configs[std::string(set.name)];
       for (size_t i = 0; i < set.joints.size(); ++i) {
         const size_t j = size_t(set.joints[i]);
@@ -172,6 +209,7 @@ Evaluation evaluate(const std::string& format) {
                 c.baseline.pixels(), c.model.mpjpe(), c.model.pixels(), c.baseline.mpjpe() / c.model.mpjpe(),
                 c.baseline.pixels() / c.model.pixels());
   }
+  print_calibration(format, prediction_lines, truth_lines);
   return evaluation;
 }
 
