@@ -1,5 +1,5 @@
-// `taihri eval`: G-MPJPE, PCK, missing joints and the RFT reward of predictions (result JSON
-// lines) against ground truth (docs/json-schema.md).
+// `taihri eval`: G-MPJPE, PCK, missing joints, the RFT reward and the confidence calibration of
+// predictions (result JSON lines) against ground truth (docs/json-schema.md).
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -23,7 +23,9 @@ const char kUsage[] =
     "  --joints LIST   evaluate these joints in every image (default: those each prediction names)\n"
     "  --reward-*      RFT reward parameters for 3D errors in metres (defaults 0.1, 0.05, 0.5, 0.15)\n"
     "  --reward-2d-*   the same for 2D errors in pixels (defaults 10, 200, 0.5, 20)\n"
-    "  --json OUT      write the report there instead of standard output\n";
+    "  --json OUT      write the report there instead of standard output\n"
+    "Predictions with \"confidence\" (taihri run) add each set's calibration: Spearman correlation of\n"
+    "the predicted 3D spread with the error, coverage of +-2 std per axis, errors split by in_frame.\n";
 
 taihri::RewardOptions reward_options(const taihri::app::Flags& flags, const std::string& prefix,
                                      taihri::RewardOptions o) {

@@ -21,6 +21,18 @@
 namespace taihri {
 namespace {
 
+// The problems of a malformed answer, without the trust codes (at_border, out_of_frame) that a
+// random model's arbitrary bins raise in a well-formed one.
+std::vector<std::string> parser_problems(const KeypointResult& r) {
+  std::vector<std::string> out;
+  for (const std::string& p : r.problems) {
+    if (p.find(": at_border: ") == std::string::npos && p.find(": out_of_frame: ") == std::string::npos) {
+      out.push_back(p);
+    }
+  }
+  return out;
+}
+
 // A Rex-Omni-style vocabulary: the stock tokenizer with its last 1,000 ordinary ids (150643 ..
 // 151642) respelled as the bins <0> .. <999>, added tokens so text encodes to them; merges that
 // made or used the old spellings are dropped. Written next to the test model it goes into.
@@ -88,7 +100,7 @@ void expect_complete(const Result& r, const std::vector<std::string>& joints) {
     EXPECT_GE(p.z, 0.0);
     EXPECT_LE(p.z, 4.0);
   }
-  EXPECT_TRUE(r.keypoints.problems.empty()) << r.keypoints.raw_text;
+  EXPECT_TRUE(parser_problems(r.keypoints).empty()) << r.keypoints.raw_text;
   EXPECT_NE(r.keypoints.raw_text.find("<|im_end|>"), std::string::npos);
 }
 
@@ -123,7 +135,7 @@ TEST(Session, RexStyleVocabularyWritesBinsAsSingleTokens) {
   r.options.box = BoxMode::kOff;
   const Result free = rex_vocab_session().run(r);
   EXPECT_GE(free.keypoints.keypoints_2d.size(), 1u) << free.keypoints.raw_text;
-  EXPECT_TRUE(free.keypoints.problems.empty()) << free.keypoints.raw_text;
+  EXPECT_TRUE(parser_problems(free.keypoints).empty()) << free.keypoints.raw_text;
 }
 
 TEST(Session, KeypointPromptSelectsTheJoints) {
@@ -228,7 +240,7 @@ TEST(Session, FreeInstructionAndBoxModes) {
   EXPECT_LE(res.keypoints.box->y0, res.keypoints.box->y1);
   EXPECT_GE(res.keypoints.keypoints_2d.size(), 1u);
   EXPECT_LE(res.keypoints.keypoints_2d.size(), 22u);
-  EXPECT_TRUE(res.keypoints.problems.empty()) << res.keypoints.raw_text;
+  EXPECT_TRUE(parser_problems(res.keypoints).empty()) << res.keypoints.raw_text;
   r.options.box = BoxMode::kOff;
   res = taihri_vocab_session().run(r);
   EXPECT_FALSE(res.keypoints.box.has_value());

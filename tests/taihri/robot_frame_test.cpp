@@ -82,7 +82,15 @@ TEST(ResultJson, WritesTheDocumentedKeys) {
   EXPECT_EQ(j["input"]["crop"], nlohmann::json::array({366, 0, 1400, 1200}));
   EXPECT_FALSE(j["input"].contains("scale_y"));
   EXPECT_DOUBLE_EQ(j["timings_ms"]["total"].get<double>(), 12.5);
-  EXPECT_EQ(j["problems"].size(), 1u);
+  // The malformed 2D entry, then left_shoulder's 3D bins 0: at the border, and at z = 0 not
+  // projecting into the image.
+  ASSERT_EQ(j["problems"].size(), 3u);
+  EXPECT_EQ(j["problems"][1], "left_shoulder: at_border: a written bin is 0 or 999; the joint may lie beyond the "
+                              "image or the volume");
+  EXPECT_EQ(j["problems"][2], "left_shoulder: out_of_frame: not inside the 1280x720 image");
+  EXPECT_EQ(j["confidence"]["right_wrist"]["at_border"], false);
+  EXPECT_EQ(j["confidence"]["right_wrist"]["in_frame"], true);
+  EXPECT_TRUE(j["confidence"]["right_wrist"]["std_px"].is_null());
 
   options.indent = -1;
   EXPECT_EQ(result_to_json(r, g, options).find('\n'), std::string::npos);
