@@ -20,6 +20,7 @@
 #include "apps/run_stream.h"
 #include "apps/video_frames.h"
 #include "runtime/image/image.h"
+#include "taihri/confidence.h"
 #include "taihri/error.h"
 #include "taihri/result_json.h"
 #include "taihri/robot_frame.h"
@@ -41,7 +42,7 @@ constexpr const char* kUsage =
     "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
     "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
     "                  [--every N] [--max-frames N] [--overlay-video OUT.mp4|.avi]\n"
-    "                  [--smooth one-euro[:min_cutoff,beta,d_cutoff]] [--smooth-reset N]\n"
+    "                  [--smooth one-euro[:min_cutoff,beta,d_cutoff]] [--smooth-reset N] [--min-confidence P]\n"
     "       taihri run --model M --stream [--threads N] [--kv-cache f32|f16] [--verbose]\n"
     "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n"
     "  Cameras: --fx/--fy/--cx/--cy or --camera-info (JSON, OpenCV YAML/XML, ROS camera_info YAML,\n"
@@ -57,6 +58,8 @@ constexpr const char* kUsage =
     "  current frame. --smooth filters each joint over the frames (One Euro; defaults 1 Hz, 0.02,\n"
     "  1 Hz) and keeps the unfiltered values under \"raw\"; --smooth-reset N (default 5) restarts a\n"
     "  joint missing for more than N frames.\n"
+    "  --min-confidence P (0..1): a joint whose probability mass within +-5 bins (mass_5) is below P\n"
+    "  is reported missing, with a low_confidence problem (docs/json-schema.md, \"Confidence\").\n"
     "  --stream: one request JSON per line on stdin (the body of `taihri serve`'s POST /v1/keypoints,\n"
     "  with `image` a path or `image_base64`), one answer line per request on stdout, in order;\n"
     "  a bad line is answered {\"id\": ..., \"error\": {\"code\", \"message\"}} (docs/serving.md).\n";
@@ -82,7 +85,7 @@ int run_stream_mode(const taihri::app::Flags& flags) {
                            "overlay", "overlay-dir", "extrinsics", "task", "crop", "box", "max-tokens",
                            "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "any-order",
                            "unconstrained", "no-jump-forward", "camera-info", "video", "every", "max-frames",
-                           "overlay-video"}) {
+                           "overlay-video", "min-confidence"}) {
     if (flags.has(name)) throw Error(std::string("--") + name + " does not apply with --stream: each line carries its request");
   }
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
@@ -184,6 +187,7 @@ std::string answer_text(const taihri::Result& result, taihri::ResultJsonOptions 
 
 struct RunContext {
   taihri::Session* session = nullptr;
+  std::optional<double> min_confidence;  // --min-confidence: joints below it are reported missing
   std::vector<taihri::app::RunQuestion> questions;  // the command line's
   std::optional<taihri::app::CameraSource> camera;   // the command line's
   taihri::RequestOptions options;
@@ -209,6 +213,9 @@ std::vector<taihri::Result> run_image(const RunContext& c, const taihri::app::Fr
   // command line's.
   const auto& questions = c.questions.empty() ? job.questions : c.questions;
   std::vector<taihri::Result> results = answer_frame(*c.session, request, questions, c.options);
+  if (c.min_confidence) {
+    for (auto& r : results) taihri::apply_min_confidence(r.keypoints, *c.min_confidence);
+  }
   taihri::app::Json first = taihri::app::Json::object();
   if (!job.id.is_null()) first["id"] = job.id;
   for (size_t i = 0; i < results.size(); ++i) {
@@ -267,6 +274,7 @@ int run_video(const taihri::app::Flags& flags, const RunContext& c) {
       std::vector<taihri::Result> results = answer_frame(*c.session, request, c.questions, c.options);
       for (size_t i = 0; i < results.size(); ++i) {
         taihri::KeypointResult& k = results[i].keypoints;
+        if (c.min_confidence) taihri::apply_min_confidence(k, *c.min_confidence);
         k.problems.insert(k.problems.begin(), camera_notes.begin(), camera_notes.end());
         taihri::ResultJsonOptions json;
         json.task = c.questions[i].task;
@@ -315,7 +323,8 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
                            {"model", "image", "image-dir", "image-list", "video", "fx", "fy", "cx", "cy", "camera-info",
                             "prompt", "keypoints", "json", "overlay", "overlay-dir", "overlay-video", "extrinsics",
                             "task", "threads", "crop", "box", "max-tokens", "repetition-penalty", "min-pixels",
-                            "max-pixels", "bin-decoding", "kv-cache", "every", "max-frames", "smooth", "smooth-reset"},
+                            "max-pixels", "bin-decoding", "kv-cache", "every", "max-frames", "smooth", "smooth-reset",
+                            "min-confidence"},
                            {"any-order", "unconstrained", "no-jump-forward", "stream", "verbose", "help"},
                            {"prompt", "keypoints", "task"});
   if (flags.has("help") || !flags.positionals().empty()) {
@@ -342,6 +351,10 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   c.options = options_from_flags(flags);
   if (auto e = flags.get("extrinsics")) c.extrinsics = taihri::load_extrinsics(*e);
   c.indent = batch ? -1 : 2;
+  if (flags.has("min-confidence")) {
+    c.min_confidence = flags.get_double("min-confidence", 0);
+    if (!(*c.min_confidence >= 0 && *c.min_confidence <= 1)) throw Error("--min-confidence must be between 0 and 1");
+  }
   const std::string no_camera = "give --fx, --cx, --cy (--fy) or --camera-info FILE";
   const std::string no_question = "give --prompt, --keypoints or --task";
 

@@ -160,6 +160,21 @@ TEST(RunInputs, ListsAndFoldersGiveEachFrameItsOwnCamera) {
   EXPECT_NE(bad.err.find("bad.jsonl:1"), std::string::npos) << bad.err;
 }
 
+// --min-confidence reports joints below it as missing with a low_confidence problem.
+TEST(RunInputs, MinConfidenceReportsUnsureJointsMissing) {
+  const Frame f = demo_frame(0);
+  const std::string base = "--image " + f.path + camera_flags(f) + " --keypoints right_wrist,left_ankle";
+  const Json plain = Json::parse(run(base).out), none = Json::parse(run(base + " --min-confidence 0").out);
+  EXPECT_EQ(answer(none), answer(plain));
+  const Json all = Json::parse(run(base + " --min-confidence 1").out);
+  for (const char* joint : {"right_wrist", "left_ankle"}) {
+    EXPECT_TRUE(all["keypoints_2d"][joint].is_null()) << all;
+    EXPECT_TRUE(all["keypoints_3d"][joint].is_null()) << all;
+  }
+  EXPECT_NE(all["problems"].dump().find("low_confidence"), std::string::npos) << all["problems"];
+  EXPECT_NE(run(base + " --min-confidence 1.5").code, 0);
+}
+
 TEST(RunInputs, SeveralQuestionsAnswerAsSeparateRuns) {
   const Frame f = demo_frame(2);
   const std::vector<std::string> questions = {"--keypoints left_shoulder,left_elbow", "--task hug",
