@@ -15,6 +15,9 @@ option(TAIHRI_BUILD_TESTS "Build the test suite (needs GoogleTest)" ${PROJECT_IS
 option(TAIHRI_BUILD_BENCH "Build the benchmark program taihri_bench (needs Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
 option(TAIHRI_NATIVE "Compile everything with -march=native (the default build runs on any CPU of its architecture)" OFF)
 option(TAIHRI_WERROR "Treat warnings in taihri's own code as errors (CI turns this on)" OFF)
+# The libFuzzer targets of fuzz/ (scripts/fuzz.sh): clang only, and every library is then built
+# with coverage instrumentation, so it gets a build folder of its own.
+option(TAIHRI_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
 set(TAIHRI_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 set(TAIHRI_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared reference folder (fixtures, tokenizer, specs)")
 set(TAIHRI_XSIMD_ROOT "$ENV{HOME}/.cache/taihri/xsimd13" CACHE PATH "Where scripts/setup.sh unpacked xsimd 13")
@@ -24,6 +27,12 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 include(cmake/taihri.cmake)
+if(TAIHRI_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TAIHRI_BUILD_FUZZ needs clang (libFuzzer); configure with CMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 # What the compiler embeds (__FILE__ in assertions, debug info) names sources relative to the
 # repository and the build folder, so no path of the build machine ends up in a binary.
 add_compile_options(-ffile-prefix-map=${CMAKE_SOURCE_DIR}/= -ffile-prefix-map=${CMAKE_BINARY_DIR}/=)
@@ -48,4 +57,7 @@ if(TAIHRI_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+if(TAIHRI_BUILD_FUZZ)
+  add_subdirectory(fuzz)
 endif()

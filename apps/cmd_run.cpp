@@ -10,6 +10,7 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "apps/image_file.h"
 #include "apps/overlay.h"
 #include "apps/progress.h"
 #include "runtime/image/image.h"
@@ -32,17 +33,6 @@ constexpr const char* kUsage =
     "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
     "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
     "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n";
-
-taihri::RgbImage load_image(const std::string& path) {
-  if (!fs::exists(path)) throw Error("image '" + path + "' does not exist");
-  cv::Mat mat = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (mat.empty()) throw Error("image '" + path + "' cannot be read (not an image, or an unsupported format)");
-  try {
-    return taihri::from_cv_mat(mat);
-  } catch (const Error& e) {
-    throw Error("image '" + path + "': " + e.what());
-  }
-}
 
 std::vector<std::string> batch_images(const taihri::app::Flags& flags) {
   std::vector<std::string> images;
@@ -154,7 +144,7 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     if (!out) throw Error("cannot write --json '" + json_path + "'");
   }
   auto run_one = [&](const std::string& path, const std::string& overlay_path) {
-    taihri::RgbImage image = load_image(path);
+    taihri::RgbImage image = taihri::app::load_image_file(path);
     request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
     taihri::Result r = session->run(request);
     json.image = path;

@@ -4,8 +4,10 @@
 file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 
 # GCC 12's AVX-512 headers self-initialise "undefined" vectors (_mm512_undefined_*), which
-# -W(maybe-)uninitialized reports inside every intrinsic that uses one.
-set(isa_flags_avx2        -mavx2 -mfma -mf16c -mbmi2 -Wno-maybe-uninitialized -Wno-uninitialized)
+# -W(maybe-)uninitialized reports inside every intrinsic that uses one (clang, for the fuzz
+# build, knows only the second flag).
+set(isa_flags_avx2        -mavx2 -mfma -mf16c -mbmi2 $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>
+                          -Wno-uninitialized)
 set(isa_flags_avx512      ${isa_flags_avx2} -mavx512f -mavx512cd -mavx512bw -mavx512vl -mavx512dq)
 set(isa_flags_avx512vnni  ${isa_flags_avx512} -mavx512vnni)
 set(isa_flags_avx512bf16  ${isa_flags_avx512} -mavx512bf16)

@@ -5,9 +5,10 @@
 # is left untouched.
 set -euo pipefail
 
+# clang-14 and libfuzzer-14-dev build the fuzz targets (scripts/fuzz.sh, run by .ci/run).
 PACKAGES=(g++ cmake ninja-build pkg-config libeigen3-dev libopencv-core-dev libopencv-imgproc-dev
           libopencv-imgcodecs-dev libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev
-          python3 python3-numpy python3-pil)
+          python3 python3-numpy python3-pil clang-14 libfuzzer-14-dev)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
