@@ -29,7 +29,7 @@ target_compile_definitions(tokenizer_encode_decode_fuzzer PRIVATE
 taihri_fuzzer(answer_parser_fuzzer LIBS ${fuzz_link_taihri})
 taihri_fuzzer(grammar_token_stream_fuzzer
               SOURCES tests/grammar/oracle.cpp tests/grammar/vocabularies.cpp
-              LIBS taihri_decode taihri_tokenizer)
+              LIBS taihri_session)
 target_compile_definitions(grammar_token_stream_fuzzer PRIVATE TAIHRI_SHARED_DIR="${TAIHRI_SHARED_DIR}")
 taihri_fuzzer(eval_ground_truth_fuzzer LIBS ${fuzz_link_taihri})
 taihri_fuzzer(eval_predictions_fuzzer LIBS ${fuzz_link_taihri})
@@ -47,4 +47,5 @@ add_executable(model_seed_writer model_seed_writer.cpp)
 target_link_libraries(model_seed_writer PRIVATE taihri_weights_tools taihri_tokenizer nlohmann_json::nlohmann_json)
 target_include_directories(model_seed_writer PRIVATE ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include
                            ${CMAKE_SOURCE_DIR}/tests)
+set_target_properties(model_seed_writer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
 taihri_warnings(model_seed_writer)

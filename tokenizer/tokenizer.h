@@ -64,6 +64,11 @@ class Tokenizer {
   std::shared_ptr<const Model> model_;
 };
 
+// The checksum from_blob verifies: the header's u64 at byte 24 holds it, computed over every
+// other byte. For tools that patch a blob in place (fuzz/ repairs mutated blobs with it, so that
+// mutations reach the sections behind the check).
+uint64_t blob_checksum(std::span<const uint8_t> blob);
+
 // Turns ids into text as they arrive: each push returns only complete UTF-8 characters, so a
 // character split over several tokens appears once all of its bytes are in. The text of all
 // pushes followed by flush() equals Tokenizer::decode of all ids.

@@ -24,9 +24,11 @@ constexpr uint32_t kFlagNfc = 1, kFlagIgnoreMerges = 2;
 constexpr uint32_t kAddedSpecial = 1, kAddedLstrip = 2, kAddedRstrip = 4, kAddedSingleWord = 8,
                    kAddedNormalized = 16;
 
+}  // namespace
+
 // Multiply-xor over 64-bit words of the blob, its checksum field excluded: each step is a
 // bijection of the state, so any change confined to one word always changes the result.
-uint64_t checksum(std::span<const uint8_t> blob) {
+uint64_t blob_checksum(std::span<const uint8_t> blob) {
   uint64_t h = 0x243F6A8885A308D3ull ^ blob.size();
   auto mix = [&h](uint64_t w) {
     h = (h ^ w) * 0x9E3779B97F4A7C15ull;
@@ -44,6 +46,8 @@ uint64_t checksum(std::span<const uint8_t> blob) {
   mix(tail);
   return h ^ (h >> 32);
 }
+
+namespace {
 
 class Writer {
  public:
@@ -133,7 +137,7 @@ std::vector<uint8_t> Tokenizer::to_blob() const {
   std::vector<uint8_t>& out = w.out;
   uint64_t size = out.size();
   for (int i = 0; i < 8; ++i) out[kSizeOffset + size_t(i)] = uint8_t(size >> (8 * i));
-  uint64_t sum = checksum(out);
+  uint64_t sum = blob_checksum(out);
   for (int i = 0; i < 8; ++i) out[kChecksumOffset + size_t(i)] = uint8_t(sum >> (8 * i));
   return out;
 }
@@ -154,7 +158,7 @@ Tokenizer Tokenizer::from_blob(std::span<const uint8_t> blob) {
     Reader::fail("size field says " + std::to_string(size) + " bytes, got " + std::to_string(blob.size()));
   }
   uint64_t sum = r.u64("checksum");
-  if (sum != checksum(blob)) Reader::fail("checksum mismatch (corrupt data)");
+  if (sum != blob_checksum(blob)) Reader::fail("checksum mismatch (corrupt data)");
 
   auto m = std::make_unique<Model>();
   m->nfc = flags & kFlagNfc;

@@ -75,7 +75,10 @@ void Checkpoint::add_file(const std::string& path) {
   if (!header.is_object()) throw Error("'" + path + "': safetensors header is not an object");
   uint64_t data_start = 8 + header_len;
   uint64_t data_size = m.size - data_start;
-  for (auto& [name, entry] : header.items()) {
+  for (auto& item : header.items()) {
+    // Named copies, not structured bindings: clang 14 (the fuzz build) cannot capture those.
+    const std::string name = item.key();
+    const nlohmann::json& entry = item.value();
     if (name == "__metadata__") continue;
     auto bad = [&](const std::string& why) { throw Error("'" + path + "': tensor '" + name + "' " + why); };
     if (!entry.is_object() || !entry.contains("dtype") || !entry.contains("shape") ||

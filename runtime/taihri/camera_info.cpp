@@ -144,6 +144,18 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
     }
   }
   const Reader r(text, source);
+  // cv::FileStorage takes the text as a C string, so a NUL byte would silently end the file
+  // there; and OpenCV 4.6's XML reader dereferences a null pointer when the text ends just after
+  // an attribute's '=' (found by fuzz/camera_info_fuzzer).
+  if (const size_t nul = text.find('\0'); nul != std::string_view::npos) {
+    r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(nul), '\n')) + 1,
+              "holds a NUL byte (a calibration file is text)");
+  }
+  const size_t last = text.find_last_not_of(" \t\r\n");
+  if (format == CameraInfoFormat::kOpenCv && last != std::string_view::npos && text[last] == '=') {
+    r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(last), '\n')) + 1,
+              "not a readable calibration file: it ends inside a tag, after '='");
+  }
   cv::FileStorage fs;
   try {
     fs.open(storage_text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
@@ -190,6 +202,9 @@ CameraInfo parse_json(std::string_view text, std::string_view source) {
     const size_t end = std::min(text.size(), size_t(e.byte));
     r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(end), '\n')) + 1,
               "malformed JSON: " + std::string(e.what()));
+  } catch (const nlohmann::json::exception& e) {
+    // A number beyond double's range (1e999) is an out_of_range, which carries no position.
+    r.fail_at(0, "malformed JSON: " + std::string(e.what()));
   }
   if (!j.is_object()) r.fail_at(1, "expected a JSON object {fx, fy, cx, cy[, width, height]}");
   static const char* const kFields[] = {"fx", "fy", "cx", "cy", "width", "height", "distortion"};

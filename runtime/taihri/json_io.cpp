@@ -19,7 +19,8 @@ std::string read_text_file(const std::string& path) {
 nlohmann::json parse(std::string_view text, std::string_view source) {
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // Not only parse_error: a number beyond double's range (1e999) is an out_of_range.
     throw Error(std::string(source) + ": malformed JSON (" + e.what() + ")");
   }
 }

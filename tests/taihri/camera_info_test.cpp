@@ -164,6 +164,9 @@ TEST(CameraInfo, BadFilesNameTheFileTheLineAndWhatWasExpected) {
       {"", "cam: empty"},
       {"{\"fx\": 500,\n \"cx\": 320,\n \"cy\": }", "cam:3: malformed JSON"},
       {"[1, 2, 3]", "cam:1: expected a JSON object"},
+      // Found by fuzz/camera_info_fuzzer (corpus: number-overflow-crash.json): nlohmann reports a
+      // number beyond double's range as out_of_range, which escaped as an uncaught exception.
+      {"{\"fx\": 612.5, \"cx\": -1e308981.75, \"cy\": 242.5}", "cam: malformed JSON"},
       {"{\"fx\": 500, \"cx\": 320}", "'cy' is missing"},
       {"{\"fx\": 500,\n \"fz\": 1, \"cx\": 320, \"cy\": 240}", "cam:2: unknown field 'fz'"},
       {"{\"fx\": \"500\", \"cx\": 320, \"cy\": 240}", "'fx' must be a number"},
@@ -180,6 +183,13 @@ TEST(CameraInfo, BadFilesNameTheFileTheLineAndWhatWasExpected) {
       {"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 2, 0, 1, 2, 0, 0]\n", "cam:1: 'camera_matrix' declares 3x3"},
       {"%YAML:1.0\nimage_width: 640\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: [3\n", "cam:"},
       {"<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n", "cam:"},
+      // Found by fuzz/camera_info_fuzzer (corpus: xml-ends-after-equals-crash.xml): OpenCV's XML
+      // reader crashed on a text ending after an attribute's '=', which NUL bytes produced by
+      // cutting the C string OpenCV reads short.
+      {"<?xml version=", "cam:1: not a readable calibration file: it ends inside a tag"},
+      {"<?xml version=\"1.0\"?>\n<opencv_storage>\n<a b=\n\n", "cam:3: not a readable"},
+      {std::string("<?xml version=\0\0<opencv_storage>\n", 33), "cam:1: holds a NUL byte"},
+      {std::string("width: 640\nK: [1, 0, 2, 0, 1, 2, 0, 0, 1]\0\n", 43), "cam:2: holds a NUL byte"},
   };
   for (const Case& c : cases) {
     try {

@@ -175,6 +175,11 @@ TEST(Evaluation, ReadsJsonLines) {
   EXPECT_THROW(read_ground_truth_jsonl(gt_path), Error);
   std::ofstream(gt_path) << "{\"joints_3d\": {}}\n";
   EXPECT_THROW(read_ground_truth_jsonl(gt_path), Error);
+  // A number beyond double's range (nlohmann's out_of_range, which json_io::parse let through
+  // until fuzz/extrinsics_fuzzer found it) on a line of its own.
+  std::ofstream(gt_path) << "{\"image\": \"a.png\", \"joints_3d\": {\"head\": [0, 0, 1e999]}}\n"
+                            "{\"image\": \"b.png\", \"joints_3d\": {\"head\": [0, 0, 1]}}\n";
+  EXPECT_THROW(read_ground_truth_jsonl(gt_path), Error);
   EXPECT_THROW(read_ground_truth_jsonl("/nonexistent/gt.jsonl"), Error);
 }
 

@@ -42,6 +42,17 @@ TEST(RobotFrame, RefusesTransformsThatAreNotRigid) {
       "ok.json"));
 }
 
+// Found by fuzz/extrinsics_fuzzer (corpus: number-overflow-crash.json): a number beyond double's
+// range is nlohmann's out_of_range, not a parse_error, and escaped as an uncaught exception.
+TEST(RobotFrame, ANumberBeyondDoubleRangeIsAnError) {
+  try {
+    parse_extrinsics("[[-1e3081, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]", "cam.json");
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cam.json: malformed JSON"), std::string::npos) << e.what();
+  }
+}
+
 TEST(RobotFrame, TaskAffordances) {
   EXPECT_EQ(find_task("hand_shake").joints, (std::vector<int>{21}));
   EXPECT_EQ(find_task("shoulder_massage").joints, (std::vector<int>{16, 17}));
