@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -167,6 +168,10 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
       r.fail_at(line - line_shift, std::string("not a readable calibration file: ") + message);
     }
     r.fail_at(0, "not a readable calibration file: " + e.err);
+  } catch (const std::exception& e) {
+    // OpenCV 4.6's YAML reader lets std::length_error out for an empty key in a nested map
+    // ("roi:\n  : 0", found by fuzz/camera_info_fuzzer).
+    r.fail_at(0, std::string("not a readable calibration file: ") + e.what());
   }
   if (!fs.isOpened() || !fs.root().isMap()) r.fail_at(0, "not a calibration file (expected a YAML or XML map)");
   const cv::FileNode root = fs.root();
