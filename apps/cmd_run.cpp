@@ -13,6 +13,7 @@
 #include "apps/camera_source.h"
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "apps/image_file.h"
 #include "apps/overlay.h"
 #include "apps/progress.h"
 #include "apps/request_json.h"
@@ -99,16 +100,7 @@ int run_stream_mode(const taihri::app::Flags& flags) {
   return failures ? 1 : 0;
 }
 
-taihri::RgbImage load_image(const std::string& path) {
-  if (!fs::exists(path)) throw Error("image '" + path + "' does not exist");
-  cv::Mat mat = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (mat.empty()) throw Error("image '" + path + "' cannot be read (not an image, or an unsupported format)");
-  try {
-    return taihri::from_cv_mat(mat);
-  } catch (const Error& e) {
-    throw Error("image '" + path + "': " + e.what());
-  }
-}
+taihri::RgbImage load_image(const std::string& path) { return taihri::app::load_image_file(path); }
 
 // The options every question shares, from the command line.
 taihri::RequestOptions options_from_flags(const taihri::app::Flags& flags) {
