@@ -140,19 +140,17 @@ def _text(value, what):
     return value.encode("utf-8")
 
 
-class Session:
-    """One loaded model. Calls on a session are serialised; open several for parallel runs."""
+class _Owned:
+    """A library handle freed once, by close(), the end of a with-block or garbage collection."""
 
-    def __init__(self, model, threads=0, library=None):
-        self._lib = load_library(library)
-        self._lock = threading.Lock()
-        handle = ctypes.c_void_p()
-        _check(self._lib, self._lib.taihri_session_open(os.fsencode(model), int(threads), ctypes.byref(handle)))
-        self._handle = handle
+    _handle = None
+
+    def _free(self, handle):
+        raise NotImplementedError
 
     def close(self):
-        if getattr(self, "_handle", None):
-            self._lib.taihri_session_close(self._handle)
+        if self._handle:
+            self._free(self._handle)
             self._handle = None
 
     def __enter__(self):
@@ -163,6 +161,20 @@ class Session:
 
     def __del__(self):
         self.close()
+
+
+class Session(_Owned):
+    """One loaded model. Calls on a session are serialised; open several for parallel runs."""
+
+    def __init__(self, model, threads=0, library=None):
+        self._lib = load_library(library)
+        self._lock = threading.Lock()
+        handle = ctypes.c_void_p()
+        _check(self._lib, self._lib.taihri_session_open(os.fsencode(model), int(threads), ctypes.byref(handle)))
+        self._handle = handle
+
+    def _free(self, handle):
+        self._lib.taihri_session_close(handle)
 
     def _open(self):
         if not getattr(self, "_handle", None):
@@ -251,23 +263,12 @@ class Session:
         return self._answer(lambda out: self._lib.taihri_ask(handle, frame._handle, ctypes.byref(request), out))
 
 
-class Frame:
+class Frame(_Owned):
     """A frame encoded by Session.encode; freed by close() or when collected."""
 
     def __init__(self, session, handle):
         self._session = session
         self._handle = handle
 
-    def close(self):
-        if getattr(self, "_handle", None):
-            self._session._lib.taihri_frame_free(self._handle)
-            self._handle = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        self.close()
+    def _free(self, handle):
+        self._session._lib.taihri_frame_free(handle)
