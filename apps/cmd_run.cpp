@@ -166,15 +166,9 @@ std::vector<taihri::Result> answer_frame(taihri::Session& session, taihri::Reque
 
 // The JSON of one answer with `first` (id, frame, timestamp) before its own keys and `last`
 // (the unsmoothed values) after them.
-std::string answer_text(const taihri::Result& result, taihri::ResultJsonOptions json,
+std::string answer_text(const taihri::Result& result, const taihri::ResultJsonOptions& json,
                         const taihri::app::Json& first, const taihri::app::Json& last = taihri::app::Json::object()) {
-  std::string text = taihri::result_to_json(result, json);
-  if (first.empty() && last.empty()) return text;
-  taihri::app::Json fields = first;
-  taihri::app::Json own = taihri::app::Json::parse(text);
-  for (auto& [key, value] : own.items()) fields[key] = std::move(value);
-  for (const auto& [key, value] : last.items()) fields[key] = value;
-  return fields.dump(json.indent, ' ', false, taihri::app::Json::error_handler_t::replace);
+  return taihri::app::with_fields(taihri::result_to_json(result, json), first, last, json.indent);
 }
 
 struct RunContext {

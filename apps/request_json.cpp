@@ -298,15 +298,19 @@ std::string answer_json(const Result& result, const ParsedRequest& parsed, const
                         int indent, const Json& last) {
   ResultJsonOptions with_indent = options;
   with_indent.indent = indent;
-  std::string text = result_to_json(result, with_indent);
-  if (parsed.id.is_null() && last.empty()) return text;
+  Json first = Json::object();
+  if (!parsed.id.is_null()) first["id"] = parsed.id;
+  return with_fields(result_to_json(result, with_indent), first, last, indent);
+}
+
+std::string with_fields(const std::string& text, const Json& first, const Json& last, int indent) {
+  if (first.empty() && last.empty()) return text;
   // result_to_json has replaced invalid UTF-8 already, so its text parses back exactly.
-  Json fields = Json::parse(text);
-  Json answer = Json::object();
-  if (!parsed.id.is_null()) answer["id"] = parsed.id;
-  for (auto& [key, value] : fields.items()) answer[key] = std::move(value);
+  Json own = Json::parse(text);
+  Json answer = first;
+  for (auto& [key, value] : own.items()) answer[key] = std::move(value);
   for (const auto& [key, value] : last.items()) answer[key] = value;
-  return answer.dump(indent);
+  return answer.dump(indent, ' ', false, Json::error_handler_t::replace);
 }
 
 Json error_json(const std::string& code, const std::string& message, const Json& id) {

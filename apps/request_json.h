@@ -90,6 +90,10 @@ Json request_id(const Json& body);
 // "invalid_request" on any other character or a truncated group.
 std::string decode_base64(std::string_view text, std::string_view field);
 
+// `text` (a result JSON object) with the keys of `first` before its own and those of `last` after
+// them, dumped with `indent` (-1: one line).
+std::string with_fields(const std::string& text, const Json& first, const Json& last, int indent);
+
 // What `taihri run --json` writes for this result (with `image` when the options name it), with the
 // request's id first when it has one and `last` after its keys. indent -1: one line.
 std::string answer_json(const Result& result, const ParsedRequest& parsed, const ResultJsonOptions& options,
