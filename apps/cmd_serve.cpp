@@ -28,6 +28,7 @@ constexpr const char* kUsage =
     "  GET  /health        status, queue depth, uptime (never needs the key)\n"
     "  GET  /v1/model      the model summary of `taihri inspect`, as JSON\n"
     "  GET  /metrics       Prometheus text: requests by status, latency per stage, queue, tokens\n"
+    "  GET  /             a debug page: choose an image, give intrinsics and a prompt, see the answer\n"
     "  --host        address to bind (default 127.0.0.1); any non-loopback address needs --api-key\n"
     "  --port        TCP port (default 8080; 0: any free port). Ready when stderr says\n"
     "                'listening on http://HOST:PORT'\n"
