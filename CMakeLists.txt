@@ -24,6 +24,9 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 include(cmake/taihri.cmake)
+# The project's version, from project() above, for the CLI, the C API and the result JSON.
+set(TAIHRI_GENERATED_INCLUDE ${CMAKE_BINARY_DIR}/include)
+configure_file(cmake/version.h.in ${TAIHRI_GENERATED_INCLUDE}/taihri/version.h @ONLY)
 # What the compiler embeds (__FILE__ in assertions, debug info) names sources relative to the
 # repository and the build folder, so no path of the build machine ends up in a binary.
 add_compile_options(-ffile-prefix-map=${CMAKE_SOURCE_DIR}/= -ffile-prefix-map=${CMAKE_BINARY_DIR}/=)
@@ -42,6 +45,8 @@ add_subdirectory(runtime)
 add_subdirectory(weights_tools)
 add_subdirectory(bindings)
 add_subdirectory(apps)
+include(cmake/install.cmake)
+include(cmake/package.cmake)
 if(TAIHRI_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -7,6 +7,7 @@
 
 #include "apps/command.h"
 #include "taihri/error.h"
+#include "taihri/version.h"
 
 namespace taihri::app {
 
@@ -28,6 +29,10 @@ int main(int argc, char** argv) {
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     print_usage();
     return argc < 2 ? 2 : 0;
+  }
+  if (std::string(argv[1]) == "--version") {
+    std::printf("taihri %s\n", TAIHRI_VERSION_STRING);
+    return 0;
   }
   auto& table = taihri::app::command_table();
   auto it = table.find(argv[1]);

@@ -48,10 +48,14 @@ endfunction()
 
 # A static library of taihri's own code from the sources listed after the target name (paths
 # relative to the calling folder). Each folder's CMakeLists.txt lists its files, and its link line
-# states which layers it may use.
+# states which layers it may use. The build tree's include folders are not part of what is
+# installed (cmake/install.cmake gives the installed libraries include/ alone); a dependency that
+# only the library's own sources use is linked as $<BUILD_INTERFACE:...> so that the installed
+# package does not ask for it.
 function(taihri_library target)
   add_library(${target} STATIC ${ARGN})
-  target_include_directories(${target} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include)
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
+                             $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include> $<BUILD_INTERFACE:${TAIHRI_GENERATED_INCLUDE}>)
   taihri_warnings(${target})
 endfunction()
 

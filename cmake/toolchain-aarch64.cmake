@@ -37,4 +37,9 @@ set(multiarch_libs "${TAIHRI_SYSROOT}/usr/lib/aarch64-linux-gnu:${TAIHRI_SYSROOT
 set(CMAKE_EXE_LINKER_FLAGS_INIT "-Wl,-rpath-link,${multiarch_libs}")
 set(CMAKE_SHARED_LINKER_FLAGS_INIT "-Wl,-rpath-link,${multiarch_libs}")
 
+# pkg-config (cpp-httplib for `taihri serve`) reads the root's .pc files, and the paths in them
+# are taken inside the root.
+set(ENV{PKG_CONFIG_LIBDIR} "${TAIHRI_SYSROOT}/usr/lib/aarch64-linux-gnu/pkgconfig:${TAIHRI_SYSROOT}/usr/share/pkgconfig")
+set(ENV{PKG_CONFIG_SYSROOT_DIR} "${TAIHRI_SYSROOT}")
+
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64 -L "${TAIHRI_SYSROOT}")

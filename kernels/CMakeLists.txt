@@ -22,4 +22,4 @@ taihri_isa_sources(kernel_sources
   ops__neon.cpp
   thread_pool.cpp)
 taihri_library(taihri_kernels ${kernel_sources})
-target_link_libraries(taihri_kernels PUBLIC Threads::Threads xsimd)
+target_link_libraries(taihri_kernels PUBLIC Threads::Threads $<BUILD_INTERFACE:xsimd>)

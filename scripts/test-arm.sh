@@ -20,60 +20,14 @@ phase_start=0
 phase() { phase_start=$SECONDS; echo "== test-arm: $1"; }
 phase_done() { echo "== test-arm: $1 took $((SECONDS - phase_start)) s"; }
 
-phase "host packages"
+# The cross compiler, qemu-user, mmdebstrap and the arm64 root with the target's libraries
+# (scripts/debian-root.sh).
+source scripts/debian-root.sh
+phase "host packages and the arm64 root"
 bash scripts/setup.sh
-HOST_PACKAGES=(g++-aarch64-linux-gnu qemu-user mmdebstrap)
-missing=()
-for p in "${HOST_PACKAGES[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
-    missing+=("$p")
-  fi
-done
-if ((${#missing[@]})); then
-  echo "test-arm: installing ${missing[*]}"
-  SUDO=""
-  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
-fi
-phase_done "host packages"
-
-# The target's libraries: the arm64 builds of the -dev packages scripts/setup.sh installs for the
-# host (xsimd is header-only and comes from the host's cache).
-SYSROOT_PACKAGES=(libc6-dev libstdc++-12-dev libeigen3-dev libopencv-core-dev libopencv-imgproc-dev
-                  libopencv-imgcodecs-dev libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev)
-SYSROOT_SOURCES=("deb http://deb.debian.org/debian bookworm main"
-                 "deb http://deb.debian.org/debian bookworm-updates main"
-                 "deb http://deb.debian.org/debian-security bookworm-security main")
-CACHE="${TAIHRI_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/taihri}"
-SYSROOT="${TAIHRI_SYSROOT:-$CACHE/sysroot-arm64}"
-STAMP="$SYSROOT/.taihri-sysroot"
-stamp_key="$(printf '%s\n' "${SYSROOT_PACKAGES[@]}" "${SYSROOT_SOURCES[@]}" | sha256sum | cut -d' ' -f1)"
-
-phase "arm64 root at $SYSROOT"
-if [ "$(cat "$STAMP" 2>/dev/null)" != "$stamp_key" ]; then
-  echo "test-arm: building the arm64 root (its package list changed or it is missing)"
-  rm -rf "$SYSROOT.tmp"
-  mkdir -p "$(dirname "$SYSROOT")"
-  include="$(IFS=,; echo "${SYSROOT_PACKAGES[*]}")"
-  mmdebstrap --quiet --variant=extract --architectures=arm64 --include="$include" \
-    bookworm "$SYSROOT.tmp" "${SYSROOT_SOURCES[@]}"
-  # extract runs no maintainer scripts, so two things they would do are done here. Absolute
-  # symlinks would point into the host's root: make them relative to the root they live in.
-  find "$SYSROOT.tmp" -type l -lname '/*' -print0 | while IFS= read -r -d '' link; do
-    target="$(readlink "$link")"
-    ln -sfn "$(realpath -s -m --relative-to="$(dirname "$link")" "$SYSROOT.tmp$target")" "$link"
-  done
-  # update-alternatives would publish the reference BLAS and LAPACK that OpenCV links against.
-  libs="$SYSROOT.tmp/usr/lib/aarch64-linux-gnu"
-  ln -sfn blas/libblas.so.3 "$libs/libblas.so.3"
-  ln -sfn lapack/liblapack.so.3 "$libs/liblapack.so.3"
-  echo "$stamp_key" > "$SYSROOT.tmp/.taihri-sysroot"
-  rm -rf "$SYSROOT" && mv "$SYSROOT.tmp" "$SYSROOT"
-else
-  echo "test-arm: reusing the arm64 root (stamp $stamp_key)"
-fi
-phase_done "arm64 root"
+taihri_arm_sysroot
+SYSROOT="$TAIHRI_ARM_SYSROOT"
+phase_done "host packages and the arm64 root"
 
 SHARED="${TAIHRI_SHARED_DIR:-$(pwd)/../shared}"
 if [ ! -d "$SHARED/fixtures" ]; then

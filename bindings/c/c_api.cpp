@@ -11,6 +11,7 @@
 #include "taihri/result_json.h"
 #include "taihri/robot_frame.h"
 #include "taihri/session.h"
+#include "taihri/version.h"
 
 struct taihri_session {
   std::unique_ptr<taihri::Session> session;
@@ -244,5 +245,7 @@ int taihri_result_box(const taihri_result* result, double box[4]) {
 double taihri_result_total_ms(const taihri_result* result) { return result ? result->result.timings.total_ms : 0; }
 
 const char* taihri_last_error(void) { return last_error.c_str(); }
+
+const char* taihri_version(void) { return TAIHRI_VERSION_STRING; }
 
 }  // extern "C"

@@ -102,6 +102,10 @@ TAIHRI_C_API double taihri_result_total_ms(const taihri_result* result);
 
 TAIHRI_C_API const char* taihri_last_error(void);
 
+/* The library's version, "major.minor.patch" (the project version; the SONAME is
+ * libtaihri.so.<major>). Also in every result JSON as runtime.version. */
+TAIHRI_C_API const char* taihri_version(void);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,2 +1,3 @@
 taihri_library(taihri_eval evaluation.cpp mesh_align.cpp)
-target_link_libraries(taihri_eval PUBLIC taihri_session PRIVATE nlohmann_json::nlohmann_json Eigen3::Eigen)
+target_link_libraries(taihri_eval PUBLIC taihri_session PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>
+                      $<BUILD_INTERFACE:Eigen3::Eigen>)

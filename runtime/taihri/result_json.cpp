@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "taihri/session.h"
+#include "taihri/version.h"
 
 namespace taihri {
 
@@ -83,6 +84,7 @@ Json result_json(const KeypointResult& result, const InputGeometry& geometry, co
   Json timings = Json::object();
   for (const auto& [stage, ms] : options.timings_ms) timings[stage] = ms;
   out["timings_ms"] = std::move(timings);
+  out["runtime"] = Json{{"version", TAIHRI_VERSION_STRING}};
   return out;
 }
 
