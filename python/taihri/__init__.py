@@ -19,7 +19,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["Error", "Frame", "Session", "load_library"]
+__all__ = ["Error", "Frame", "Session", "load_library", "version"]
 
 
 class Error(Exception):
@@ -93,8 +93,14 @@ def load_library(path=None):
         lib.taihri_ask.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Request),
                                    ctypes.POINTER(ctypes.c_void_p)]
         lib.taihri_frame_free.argtypes = [ctypes.c_void_p]
+        lib.taihri_version.restype = ctypes.c_char_p
         _library = lib
         return lib
+
+
+def version():
+    """The loaded libtaihri's version, "major.minor.patch" (as `taihri --version`)."""
+    return load_library().taihri_version().decode()
 
 
 def _check(lib, status):

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "taihri/taihri_c.h"
+#include "taihri/version.h"
 
 static int failures = 0;
 #define CHECK(cond)                                                   \
@@ -21,6 +22,12 @@ int main(int argc, char** argv) {
     fprintf(stderr, "usage: taihri_c_api_test model.taihri\n");
     return 2;
   }
+  /* The library and the headers it was built with are one version, "major.minor.patch". */
+  CHECK(strcmp(taihri_version(), TAIHRI_VERSION_STRING) == 0);
+  int major = -1, minor = -1, patch = -1;
+  CHECK(sscanf(taihri_version(), "%d.%d.%d", &major, &minor, &patch) == 3);
+  CHECK(major == TAIHRI_VERSION_MAJOR && minor == TAIHRI_VERSION_MINOR && patch == TAIHRI_VERSION_PATCH);
+
   taihri_session* session = NULL;
   CHECK(taihri_session_open("/nonexistent.taihri", 1, &session) == TAIHRI_ERROR_MODEL);
   CHECK(session == NULL);
@@ -61,6 +68,7 @@ int main(int argc, char** argv) {
     CHECK(xyz[2] >= 0 && xyz[2] <= 4 && isfinite(uv[0]));
     CHECK(taihri_result_joint(result, 3, &name, uv, xyz, &v2, &v3) == TAIHRI_ERROR_INVALID_ARGUMENT);
     CHECK(strstr(taihri_result_json(result), "\"keypoints_3d\"") != NULL);
+    CHECK(strstr(taihri_result_json(result), "\"runtime\":{\"version\":\"" TAIHRI_VERSION_STRING "\"}") != NULL);
     CHECK(strstr(taihri_result_raw_text(result), "<|kpt3d_end|>") != NULL);
     CHECK(taihri_result_total_ms(result) > 0);
     taihri_result_free(result);

@@ -56,6 +56,14 @@ class SessionTest(unittest.TestCase):
                          without_run_details(cli_answer(path, meta, "--prompt", meta["prompt"])))
         self.assertEqual(set(answer["timings_ms"]), {"preprocess", "vision", "prefill", "decode", "total"})
 
+    def test_version_is_the_clis_and_the_answers(self):
+        cli = subprocess.run([CLI, "--version"], check=True, capture_output=True, text=True).stdout
+        self.assertEqual(cli, f"taihri {taihri.version()}\n")
+        self.assertRegex(taihri.version(), r"^\d+\.\d+\.\d+$")
+        _, rgb, meta = frame(0)
+        answer = self.session.run(rgb, fx=meta["fx"], cx=meta["cx"], cy=meta["cy"], prompt=meta["prompt"])
+        self.assertEqual(answer["runtime"], {"version": taihri.version()})
+
     def test_task_extrinsics_and_bgr_match_the_cli(self):
         path, rgb, meta = frame(1)
         extrinsics = os.path.join(os.environ.get("TMPDIR", "/tmp"), "python_test_extrinsics.json")

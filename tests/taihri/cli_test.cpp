@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "taihri/version.h"
+
 namespace {
 
 struct CliRun {
@@ -50,6 +52,12 @@ const std::string kAnswer =
     "'<|box_start|><100><200><800><900><|box_end|> <|kpt2d_start|> <|right_wrist|> <500>, <250> "
     "<|kpt2d_end|> <|kpt3d_start|> <|right_wrist|> <500>, <500>, <500> <|kpt3d_end|><|im_end|>'";
 
+TEST(VersionCli, ReportsTheProjectVersion) {
+  const CliRun r = run_cli("--version");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, std::string("taihri ") + TAIHRI_VERSION_STRING + "\n");
+}
+
 TEST(ParseCli, WritesTheResultJson) {
   const std::string extrinsics = write_file(
       "cli_cam.json", "{\"camera_to_base\": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}");
@@ -67,6 +75,7 @@ TEST(ParseCli, WritesTheResultJson) {
   EXPECT_EQ(j["task"]["targets"].size(), 1u);
   EXPECT_EQ(j["bbox"].size(), 4u);
   EXPECT_TRUE(j["problems"].empty());
+  EXPECT_EQ(j["runtime"], nlohmann::json({{"version", TAIHRI_VERSION_STRING}}));
 
   // --compact writes one line; --fy differing adds scale_y; --json writes a file.
   const std::string out = ::testing::TempDir() + "cli_result.json";
