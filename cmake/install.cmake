@@ -41,6 +41,7 @@ install(FILES ${CMAKE_BINARY_DIR}/cmake/taihriConfig.cmake ${CMAKE_BINARY_DIR}/c
 
 # pkg-config finds the prefix from the file's own folder, so the installed tree can be moved.
 file(RELATIVE_PATH TAIHRI_PC_TO_PREFIX "/prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/prefix")
+string(REGEX REPLACE "/$" "" TAIHRI_PC_TO_PREFIX "${TAIHRI_PC_TO_PREFIX}")
 configure_file(cmake/taihri.pc.in ${CMAKE_BINARY_DIR}/pkgconfig/taihri.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/pkgconfig/taihri.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
 

@@ -17,6 +17,9 @@ cd "$(dirname "$0")/.."
 ARCH="$1"
 PACKAGES="$(realpath "$2")"
 source scripts/debian-root.sh
+# Debian's python3, whose dist-packages layout the package follows, with numpy and PIL
+# (scripts/setup.sh), as for the Python module's tests (tests/CMakeLists.txt).
+PYTHON="${TAIHRI_PYTHON3:-/usr/bin/python3}"
 MA="$(taihri_multiarch "$ARCH")"
 WORK="$(dirname "$PACKAGES")/package-check"
 rm -rf "$WORK" && mkdir -p "$WORK"
@@ -42,7 +45,7 @@ field_is() {  # DEB FIELD VALUE
   [ "$got" = "$3" ] || fail "$(basename "$1"): $2 is '$got', expected '$3'"
 }
 for deb in "$RUNTIME_DEB" "$DEV_DEB" "$DEMO_DEB"; do
-  dpkg-deb --info "$deb" | sed -n '/^ Package:/,$p'
+  dpkg-deb --info "$deb"
   field_is "$deb" Version "$DEB_VERSION"
 done
 field_is "$RUNTIME_DEB" Package taihri
@@ -53,8 +56,10 @@ field_is "$DEV_DEB" Depends "taihri (= $DEB_VERSION), libopencv-core-dev"
 field_is "$DEMO_DEB" Package taihri-demo
 field_is "$DEMO_DEB" Architecture all
 RUNTIME_DEPENDS="$(dpkg-deb -f "$RUNTIME_DEB" Depends)"
+# "libfoo (>= 1), libbar | libbaz": the first package of each alternative, without versions.
+read -r -a depend_names <<<"$(sed -e 's/([^)]*)//g' -e 's/|[^,]*//g' -e 's/,/ /g' <<<"$RUNTIME_DEPENDS")"
 for lib in libc6 libstdc++6 libgcc-s1 libopencv-core406 libopencv-imgcodecs406 libcpp-httplib0.11; do
-  grep -Eq "(^|, )$lib( |,|$)" <<<"$RUNTIME_DEPENDS" || fail "taihri's Depends lack $lib: $RUNTIME_DEPENDS"
+  [[ " ${depend_names[*]} " == *" $lib "* ]] || fail "taihri's Depends lack $lib: $RUNTIME_DEPENDS"
 done
 dpkg-deb --ctrl-tarfile "$RUNTIME_DEB" | tar -t | grep -qx './shlibs' || fail "taihri has no shlibs file"
 
@@ -100,21 +105,23 @@ machine_paths=("$(pwd)" "$(dirname "$PACKAGES")" "$TAIHRI_CACHE_DIR")
 for path in "${machine_paths[@]}"; do
   if found="$(grep -rlF "$path" "$SDK")"; then fail "files naming $path: $found"; fi
 done
-# The CMake and pkg-config files find the prefix from their own location.
-if found="$(grep -lE '"/usr|=/usr|-[IL]/' "$SDK/usr/lib/$MA/cmake/taihri/"* "$SDK/usr/lib/$MA/pkgconfig/taihri.pc")"; then
-  fail "absolute paths in $found"
+# The CMake and pkg-config files find the prefix from their own location. CMake's generated
+# files name the install prefix in one place only: to tell a load through a symlink such as
+# /lib -> /usr/lib from a relocated copy.
+if found="$(grep -nE '"/[^"]|=/|-[IL]/' "$SDK/usr/lib/$MA/cmake/taihri/"* "$SDK/usr/lib/$MA/pkgconfig/taihri.pc" |
+            grep -vE '_realOrig|set\((_IMPORT_PREFIX|PACKAGE_PREFIX_DIR) "/usr[^"]*"\)$|:[0-9]+:#')"; then
+  fail "absolute paths: $found"
 fi
 
 echo "== check-packages ($ARCH): a root of the Depends alone, with taihri and taihri-demo"
-# "libfoo (>= 1), libbar | libbaz": the first package of each alternative, without versions.
-read -r -a depend_names <<<"$(sed -e 's/([^)]*)//g' -e 's/|[^,]*//g' -e 's/,/ /g' <<<"$RUNTIME_DEPENDS")"
 DEPS_ROOT="$TAIHRI_CACHE_DIR/depends-root-$ARCH"
 taihri_debian_root "$ARCH" "$DEPS_ROOT" "${depend_names[@]}"
 ROOT="$WORK/root"
 cp -al "$DEPS_ROOT" "$ROOT"
 dpkg -x "$RUNTIME_DEB" "$ROOT"
 dpkg -x "$DEMO_DEB" "$ROOT"
-library_path="$ROOT/usr/lib/$MA:$ROOT/lib/$MA"
+# The loader's default folders, inside the root (a few libraries, e.g. armadillo, live in /usr/lib).
+library_path="$ROOT/usr/lib/$MA:$ROOT/lib/$MA:$ROOT/usr/lib:$ROOT/lib"
 in_root() {
   if [ "$ARCH" = arm64 ]; then
     qemu-aarch64 -L "$ROOT" "$ROOT/lib/ld-linux-aarch64.so.1" --library-path "$library_path" "$@"
@@ -135,7 +142,7 @@ echo "every library of taihri and libtaihri resolves inside the root"
 reported="$(in_root "$ROOT/usr/bin/taihri" --version)"
 [ "$reported" = "taihri $VERSION" ] || fail "taihri --version says '$reported', expected 'taihri $VERSION'"
 DEMO="$ROOT/usr/share/taihri/demo"
-read -r FX FY CX CY PROMPT < <(python3 -c 'import json, sys; m = json.load(open(sys.argv[1]))
+read -r FX FY CX CY PROMPT < <("$PYTHON" -c 'import json, sys; m = json.load(open(sys.argv[1]))
 print(m["fx"], m["fy"], m["cx"], m["cy"], m["prompt"])' "$DEMO/images/frame0.json")
 in_root "$ROOT/usr/bin/taihri" run --model "$DEMO/taihri-demo-q8.taihri" --image "$DEMO/images/frame0.png" \
   --fx "$FX" --fy "$FY" --cx "$CX" --cy "$CY" --prompt "$PROMPT" --threads 1 --json "$WORK/cli.json" >/dev/null
@@ -143,7 +150,7 @@ answers=("$WORK/cli.json")
 
 if [ "$ARCH" = amd64 ]; then
   echo "== check-packages ($ARCH): the consumer project against the unpacked packages"
-  python3 -c 'import sys; from PIL import Image; Image.open(sys.argv[1]).convert("RGB").save(sys.argv[2])' \
+  "$PYTHON" -c 'import sys; from PIL import Image; Image.open(sys.argv[1]).convert("RGB").save(sys.argv[2])' \
     "$DEMO/images/frame0.png" "$WORK/frame0.ppm"
   cmake -S tests/consumer -B "$WORK/consumer" -G Ninja -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=$SDK/usr" >/dev/null
   found_at="$(sed -n 's/^taihri_DIR:PATH=//p' "$WORK/consumer/CMakeCache.txt")"
@@ -163,7 +170,7 @@ if [ "$ARCH" = amd64 ]; then
     answers+=("$out")
   done
   PYTHONPATH="$SDK/usr/lib/python3/dist-packages" TAIHRI_LIBRARY="$SDK/usr/lib/$MA/libtaihri.so.${VERSION%%.*}" \
-    python3 - "$DEMO/taihri-demo-q8.taihri" "$DEMO/images/frame0.png" "$FX" "$FY" "$CX" "$CY" "$PROMPT" \
+    "$PYTHON" - "$DEMO/taihri-demo-q8.taihri" "$DEMO/images/frame0.png" "$FX" "$FY" "$CX" "$CY" "$PROMPT" \
     >"$WORK/python.json" <<'PY'
 import json, os, sys
 import numpy as np
@@ -179,5 +186,5 @@ PY
   unset LD_LIBRARY_PATH
   answers+=("$WORK/python.json")
 fi
-python3 tests/consumer/check_answers.py "$VERSION" "${answers[@]}"
+"$PYTHON" tests/consumer/check_answers.py "$VERSION" "${answers[@]}"
 echo "check-packages ($ARCH): all checks passed"

@@ -42,8 +42,9 @@ make_packages() {
   ls "$1"/packages/*.deb
 }
 
-# The sonames a program or library needs, sorted.
-needed() { readelf -d "$1" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p' | sort; }
+# The sonames a program or library needs, sorted, less the dynamic loader (libc6 on either
+# architecture, under its own name).
+needed() { readelf -d "$1" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p' | grep -v '^ld-linux' | sort; }
 
 phase "amd64 build and packages in $BUILD"
 configure "$BUILD" amd64

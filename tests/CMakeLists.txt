@@ -38,7 +38,8 @@ set_tests_properties(convert_demo_models PROPERTIES FIXTURES_SETUP demo_models)
 # overwrite each other's files.
 set(test_tmp ${CMAKE_BINARY_DIR}/test-tmp)
 file(MAKE_DIRECTORY ${test_tmp})
-# Every folder of C++ tests is an area (data/ holds their inputs; c_api/ is the C program below).
+# Every folder of C++ tests is an area (data/ holds their inputs; c_api/ is the C program below;
+# consumer/ is a project of its own against the installed packages, scripts/check-packages.sh).
 set(test_areas convert demo forward grammar kernels model_file preprocess quant serve session taihri tokenizer)
 foreach(area ${test_areas})
   set(area_dir ${CMAKE_CURRENT_SOURCE_DIR}/${area})
