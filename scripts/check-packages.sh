@@ -61,7 +61,9 @@ read -r -a depend_names <<<"$(sed -e 's/([^)]*)//g' -e 's/|[^,]*//g' -e 's/,/ /g
 for lib in libc6 libstdc++6 libgcc-s1 libopencv-core406 libopencv-imgcodecs406 libcpp-httplib0.11; do
   [[ " ${depend_names[*]} " == *" $lib "* ]] || fail "taihri's Depends lack $lib: $RUNTIME_DEPENDS"
 done
-dpkg-deb --ctrl-tarfile "$RUNTIME_DEB" | tar -t | grep -qx './shlibs' || fail "taihri has no shlibs file"
+# (Listings are read whole before grep -q: an early exit would fail the pipe under pipefail.)
+control_files="$(dpkg-deb --ctrl-tarfile "$RUNTIME_DEB" | tar -t)"
+grep -qx './shlibs' <<<"$control_files" || fail "taihri has no shlibs file"
 
 echo "== check-packages ($ARCH): contents"
 files_of() { dpkg-deb --contents "$1" | awk '$1 !~ /^d/ {print $6}' | sed 's|^\./||' | sort; }
@@ -162,8 +164,9 @@ if [ "$ARCH" = amd64 ]; then
     sh "$WORK"
   export LD_LIBRARY_PATH="$SDK/usr/lib/$MA"
   for program in consumer/consumer_c consumer/consumer_session consumer_c_pkgconfig; do
-    if ldd "$WORK/$program" | grep -q 'libtaihri.so' && ! ldd "$WORK/$program" | grep -qF "$SDK/usr/lib/$MA/libtaihri.so.${VERSION%%.*}"; then
-      fail "$program loads another libtaihri: $(ldd "$WORK/$program" | grep libtaihri)"
+    libraries="$(ldd "$WORK/$program")"
+    if grep -q 'libtaihri.so' <<<"$libraries" && ! grep -qF "$SDK/usr/lib/$MA/libtaihri.so.${VERSION%%.*} " <<<"$libraries"; then
+      fail "$program loads another libtaihri: $(grep libtaihri <<<"$libraries")"
     fi
     out="$WORK/$(basename "$program").txt"
     "$WORK/$program" "$DEMO/taihri-demo-q8.taihri" "$WORK/frame0.ppm" "$FX" "$FY" "$CX" "$CY" "$PROMPT" >"$out"
