@@ -8,7 +8,7 @@ project(taihri_consumer LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
-find_package(taihri 0.1 CONFIG REQUIRED)
+find_package(taihri CONFIG REQUIRED)
 
 add_executable(consumer_c consumer_c.c ppm.c)
 target_link_libraries(consumer_c PRIVATE taihri::taihri)
