@@ -111,6 +111,9 @@ TEST(ServeLoad, OverflowIsAnswered503AndNothingIsDropped) {
 }
 
 TEST(ServeLoad, PassedDeadlineIs504WithoutAModelRun) {
+  // A 60 ms deadline measures the machine's timing; under an emulator every step takes many times
+  // longer, so uploads are cut before the test can tell a deadline from a slow machine.
+  if (TAIHRI_EMULATED) GTEST_SKIP() << "a timing test of real hardware: skipped under the emulator";
   // 8 clients keep 8 requests of ~15 ms each in flight behind one session, so a request waits
   // about 100 ms, past the 60 ms deadline, unless it is lucky.
   constexpr int kClients = 8, kPerClient = 4;
