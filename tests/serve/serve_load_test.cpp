@@ -35,6 +35,32 @@ void run_clients(int clients, int per_client, Send send) {
   for (auto& t : threads) t.join();
 }
 
+// What `clients` x `per_client` multipart requests of the first demo frame got: answers by status
+// (each also handed to `check`) and requests that got no HTTP answer at all.
+struct Outcomes {
+  std::map<int, int> by_status;
+  int transport_errors = 0;
+};
+
+template <typename Check>
+Outcomes post_frames(const ServerProcess& server, int clients, int per_client, Check check) {
+  const std::string image = read_file(demo_frame(0));
+  std::mutex mutex;
+  Outcomes out;
+  run_clients(clients, per_client, [&](int, int) {
+    auto client = server.client();
+    auto res = post_multipart(client, image, good_request().dump());
+    std::lock_guard lock(mutex);
+    if (!res) {
+      ++out.transport_errors;
+      return;
+    }
+    ++out.by_status[res->status];
+    check(*res);
+  });
+  return out;
+}
+
 long long metric(const std::string& text, const std::string& name) {
   std::smatch m;
   if (!std::regex_search(text, m, std::regex("\n" + name + " ([0-9]+)\n"))) return -1;
@@ -82,22 +108,11 @@ TEST(ServeLoad, FourClientsGetIdenticalAnswers) {
 
 TEST(ServeLoad, OverflowIsAnswered503AndNothingIsDropped) {
   ServerProcess server({"--threads", "1", "--parallel", "1", "--queue", "2"});
-  const std::string image = read_file(demo_frame(0));
-  std::mutex mutex;
-  std::map<int, int> by_status;
-  int transport_errors = 0, retry_after_missing = 0;
-  run_clients(8, 6, [&](int, int) {
-    auto client = server.client();
-    auto res = post_multipart(client, image, good_request().dump());
-    std::lock_guard lock(mutex);
-    if (!res) {
-      ++transport_errors;
-      return;
-    }
-    ++by_status[res->status];
-    if (res->status == 503) {
-      if (res->get_header_value("Retry-After").empty()) ++retry_after_missing;
-      EXPECT_EQ(Json::parse(res->body)["error"]["code"], "queue_full");
+  int retry_after_missing = 0;
+  auto [by_status, transport_errors] = post_frames(server, 8, 6, [&](const httplib::Response& res) {
+    if (res.status == 503) {
+      if (res.get_header_value("Retry-After").empty()) ++retry_after_missing;
+      EXPECT_EQ(Json::parse(res.body)["error"]["code"], "queue_full");
     }
   });
   EXPECT_EQ(transport_errors, 0);
@@ -118,21 +133,9 @@ TEST(ServeLoad, PassedDeadlineIs504WithoutAModelRun) {
   // about 100 ms, past the 60 ms deadline, unless it is lucky.
   constexpr int kClients = 8, kPerClient = 4;
   ServerProcess server({"--threads", "1", "--parallel", "1", "--queue", "16", "--timeout-ms", "60"});
-  const std::string image = read_file(demo_frame(0));
-  std::mutex mutex;
-  std::map<int, int> by_status;
-  int transport_errors = 0;
-  run_clients(kClients, kPerClient, [&](int, int) {
-    auto client = server.client();
-    auto res = post_multipart(client, image, good_request().dump());
-    std::lock_guard lock(mutex);
-    if (!res) {
-      ++transport_errors;
-      return;
-    }
-    ++by_status[res->status];
-    if (res->status == 504) {
-      EXPECT_EQ(Json::parse(res->body)["error"]["code"], "deadline_exceeded");
+  auto [by_status, transport_errors] = post_frames(server, kClients, kPerClient, [](const httplib::Response& res) {
+    if (res.status == 504) {
+      EXPECT_EQ(Json::parse(res.body)["error"]["code"], "deadline_exceeded");
     }
   });
   EXPECT_EQ(by_status[200] + by_status[504] + transport_errors, kClients * kPerClient);
