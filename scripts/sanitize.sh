@@ -15,6 +15,6 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 # took 6 minutes, f32 is about 4 times slower); 40 run the same code, as in the emulated-ISA runs
 # (scripts/test-x86-isas.sh).
 export TAIHRI_DEMO_TEST_IMAGES="${TAIHRI_DEMO_TEST_IMAGES:-40}"
-# The serve soak (5,000 requests) is a step of .ci/run of its own; under the sanitizers the serve
-# tests' shorter load runs stand for it.
-ctest --test-dir "$BUILD" --output-on-failure -j2 -E 'ServeSoak\.'
+# Under the sanitizers the serve tests' shorter load runs stand for the soak.
+source scripts/test-selection.sh
+ctest --test-dir "$BUILD" --output-on-failure -j2 -E "$TAIHRI_SOAK_TESTS"

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Cross-builds taihri.cpp for plain armv8-a and runs the whole ctest suite under qemu-aarch64 three
+# Cross-builds taihri.cpp for plain armv8-a and runs the ctest suite under qemu-aarch64 three
 # times, once per emulated core: max (i8mm, dotprod), cortex-a76 (dotprod, no i8mm) and cortex-a53
 # (NEON only). Each run first prints the CPU features and kernel paths `taihri cpu` sees, which
 # must be that core's features and best path (i8mm, dotprod, neon); an illegal instruction (a
-# kernel chosen for a feature the core lacks) fails that run.
+# kernel chosen for a feature the core lacks) fails that run. The first core takes the whole
+# suite but the serve soak (scripts/test-selection.sh); the others take the areas whose answers go
+# through the kernel path the core selects, as the forced x86 runs do.
 #
 # Installs the cross compiler, qemu-user and mmdebstrap when missing, and keeps the arm64 root with
 # the target's libraries in a cache outside the repository, rebuilt only when its package list
@@ -23,6 +25,7 @@ phase_done() { echo "== test-arm: $1 took $((SECONDS - phase_start)) s"; }
 # The cross compiler, qemu-user, mmdebstrap and the arm64 root with the target's libraries
 # (scripts/debian-root.sh).
 source scripts/debian-root.sh
+source scripts/test-selection.sh
 phase "host packages and the arm64 root"
 bash scripts/setup.sh
 taihri_arm_sysroot
@@ -101,7 +104,9 @@ for cpu in "${CPUS[@]}"; do
     echo "test-arm: -cpu $cpu should pick 'best isa: $best'" >&2
     failed+=("$cpu (dispatch)")
   fi
-  if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT"; then
+  selection=(-E "$TAIHRI_SOAK_TESTS")
+  if [ "$cpu" != "${CPUS[0]}" ]; then selection+=(-LE "$TAIHRI_KERNEL_FREE_AREAS"); fi
+  if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT" "${selection[@]}"; then
     failed+=("$cpu")
   fi
   unset QEMU_CPU

@@ -4,16 +4,17 @@
 # must pick avx2 by itself. The best path is not forced: the plain native suite already runs it.
 #
 # For time, the forced runs leave out the test areas that never call a kernel
-# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex). qemu emulates AVX2 through helper calls, tens
-# of times slower than the host, so the Haswell run takes the areas that run kernels in-process
-# (TAIHRI_HASWELL_AREAS): every dispatched kernel against its generic twin, the quantized and
+# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex; scripts/test-selection.sh) and the serve soak.
+# qemu emulates AVX2 through helper calls, tens of times slower than the host, so the Haswell run
+# takes the areas that run kernels in-process (TAIHRI_HASWELL_AREAS): every dispatched kernel against its generic twin, the quantized and
 # f32 forward passes and whole Session requests, all on the path the dispatcher picked (about
 # 2 minutes; the CLI those tests start runs natively, not under qemu).
 # Usage: scripts/test-x86-isas.sh [build-dir]   (the default is ./build; an existing build is reused)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
-EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-^(tokenizer|preprocess|model_file|convert|grammar|taihri)$}"
+source scripts/test-selection.sh
+EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-$TAIHRI_KERNEL_FREE_AREAS}"
 HASWELL_AREAS="${TAIHRI_HASWELL_AREAS:-kernels quant forward session}"
 HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-600}"
 
@@ -53,7 +54,7 @@ for isa in $supported; do
   [ "$isa" = "$best" ] && continue
   phase "ctest with TAIHRI_ISA=$isa"
   TAIHRI_ISA="$isa" "$BUILD/bin/taihri" cpu | sed -n '/^kernels:/,$p'
-  if ! TAIHRI_ISA="$isa" ctest --test-dir "$BUILD" --output-on-failure -j2 -LE "$EXCLUDE" --no-tests=error; then
+  if ! TAIHRI_ISA="$isa" ctest --test-dir "$BUILD" --output-on-failure -j2 -LE "$EXCLUDE" -E "$TAIHRI_SOAK_TESTS" --no-tests=error; then
     failed+=("$isa")
   fi
   phase_done "TAIHRI_ISA=$isa"

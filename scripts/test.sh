@@ -12,5 +12,5 @@ if [ ! -d "$SHARED/fixtures" ]; then
 fi
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTAIHRI_WERROR=ON -DTAIHRI_SHARED_DIR="$SHARED"
 ninja -C "$BUILD" -j2
-# The serve soak (5,000 requests) is its own step of .ci/run, outside the default suite.
-ctest --test-dir "$BUILD" --output-on-failure -j2 -E 'ServeSoak\.'
+source scripts/test-selection.sh
+ctest --test-dir "$BUILD" --output-on-failure -j2 -E "$TAIHRI_SOAK_TESTS"

@@ -68,7 +68,9 @@ long long metric(const std::string& text, const std::string& name) {
 }
 
 TEST(ServeLoad, FourClientsGetIdenticalAnswers) {
-  constexpr int kClients = 4, kPerClient = 250;
+  // Under the emulator a request takes about a second, so the 1,000 requests would take longer
+  // than the emulated runs' timeout; 40 still interleave four clients on two slots.
+  constexpr int kClients = 4, kPerClient = TAIHRI_EMULATED ? 10 : 250;
   ServerProcess server({"--threads", "1", "--parallel", "2"});
   std::vector<std::string> images;
   std::vector<Json> expected;
