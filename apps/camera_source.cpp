@@ -32,7 +32,7 @@ std::optional<CameraSource> CameraSource::from_flags(const Flags& flags) {
                 parse_double("cx", flags.require("cx")), parse_double("cy", flags.require("cy"))});
 }
 
-Intrinsics CameraSource::for_image(int width, int height, std::vector<std::string>& problems) const {
+Intrinsics CameraSource::for_image(int width, int height, std::vector<Problem>& problems) const {
   return file_ ? intrinsics_for_image(*file_, width, height, problems) : fixed_;
 }
 

@@ -13,11 +13,6 @@
 
 namespace taihri::app {
 
-inline constexpr const char* kCameraFlagsUsage =
-    "  --fx/--fy/--cx/--cy  the image's intrinsics in pixels (--fy defaults to --fx)\n"
-    "  --camera-info FILE   or a calibration file instead: JSON {fx, fy, cx, cy[, width, height]},\n"
-    "                       OpenCV YAML/XML or ROS camera_info YAML; scaled to the image's size\n";
-
 class CameraSource {
  public:
   static CameraSource fixed(const Intrinsics& intrinsics);  // validated
@@ -29,7 +24,7 @@ class CameraSource {
 
   // The intrinsics of an image of this size; a calibration's notes (scaling, distortion) are
   // appended to `problems`.
-  Intrinsics for_image(int width, int height, std::vector<std::string>& problems) const;
+  Intrinsics for_image(int width, int height, std::vector<Problem>& problems) const;
   // The calibration file, when the camera came from one.
   const std::optional<CameraInfo>& file() const { return file_; }
 

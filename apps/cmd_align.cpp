@@ -14,29 +14,24 @@
 
 namespace {
 
-const char kUsage[] =
-    "usage: taihri align --mesh body.obj --mesh-joints joints.json --anchors result.json\n"
-    "                    [--joints a,b,c] [--scale] --out aligned.obj\n"
-    "  --mesh F         the root-relative mesh (OBJ, metres)\n"
-    "  --mesh-joints F  its joints: {name: [x, y, z]} or 22+ points in SMPL order\n"
-    "  --anchors F      a taihri result (its keypoints_3d) or {name: [x, y, z]}, camera frame\n"
-    "  --joints LIST    the anchors to use (default: every joint both files have)\n"
-    "  --scale          also fit a uniform scale (2 or more anchors)\n"
-    "  --out F          the aligned mesh (OBJ)\n"
-    "1 anchor: translation; 2: plus the least-turn rotation; 3+: least-squares rigid fit.\n";
+const taihri::app::CommandSpec kAlignSpec{
+    "--mesh body.obj --mesh-joints joints.json --anchors result.json --out aligned.obj [--joints LIST] [--scale]",
+    {
+        {"mesh", "FILE", "the root-relative body mesh (OBJ, metres)"},
+        {"mesh-joints", "FILE", "its joints: {name: [x, y, z]} or 22+ points in SMPL order (metres)"},
+        {"anchors", "FILE", "a taihri run result (its keypoints_3d) or {name: [x, y, z]}, camera frame, metres"},
+        {"joints", "LIST", "the anchors to use, comma-separated (default: every joint both files have)"},
+        {"scale", "", "also fit a uniform scale (default: rigid)"},
+        {"out", "FILE", "write the aligned mesh there (OBJ)"},
+    },
+    {},
+    0,
+    "1 anchor: translation; 2: plus the least-turn rotation; 3+: least-squares rigid fit. The report (JSON on\n"
+    "standard output) gives the transform and the residual at each anchor in millimetres.\n"};
 
 }  // namespace
 
-TAIHRI_COMMAND(align, "move a root-relative mesh into the camera frame onto predicted anchors") {
-  const taihri::app::Flags flags(args, {"mesh", "mesh-joints", "anchors", "joints", "out"},
-                                 {"help", "scale"});
-  if (flags.has("help")) {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
-  if (!flags.positionals().empty()) {
-    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
-  }
+TAIHRI_COMMAND(align, kUser, "move a root-relative mesh into the camera frame onto predicted anchors", kAlignSpec) {
   const std::string out_path = flags.require("out");
   const taihri::ObjMesh mesh = taihri::read_obj(flags.require("mesh"));
   const auto mesh_joints = taihri::read_mesh_joints(flags.require("mesh-joints"));

@@ -1,14 +1,11 @@
-// taihri bench --model FILE [--image-size WxH | --camera WxH --fx F] [--prompt-tokens N]
-//              [--gen-tokens N] [--threads T] [--answers] [--kv-cache f32|f16] [--json out.json]
-// One request on random inputs, timed stage by stage (vision and prefill run twice: the first
-// run of a session also faults in the mapped weights and grows the buffers, and is reported
-// apart): load (map, resolve tensors, start the pool), the vision encoder on an image of the given size (or on the model input TAIHRI's focal
-// unification and pixel limits make of a camera frame), the prefill of its image tokens plus
-// N prompt tokens, and N greedy decode steps; then the read bandwidth of this machine, measured in
-// the same run (after the peak-memory reading, so its buffer is not counted), and the decode
-// roofline: weight bytes one decode step reads against that bandwidth.
-// --answers then times whole TAIHRI requests (three- and six-joint answers) through the session,
-// with the decoder's work-saving modes off and on: forward passes and milliseconds per answer.
+// taihri bench: one request on random inputs, timed stage by stage (docs/performance.md). Vision
+// and prefill run twice (the first run of a session also faults in the mapped weights and grows
+// the buffers, and is reported apart): load (map, resolve tensors, start the pool), the vision
+// encoder on the model input of the given frame, the prefill of its image tokens plus the prompt's
+// text tokens, and the answer's greedy decode steps; by default the frame, the prompt and the
+// answer length are those of a real three-joint TAIHRI request. Then the read bandwidth of this
+// machine, measured in the same run (after the peak-memory reading, so its buffer is not counted),
+// and the decode roofline: weight bytes one decode step reads against that bandwidth.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -38,6 +35,9 @@
 #include "runtime/qwen3vl/vision.h"
 #include "runtime/model/weights.h"
 #include "taihri/error.h"
+#include "taihri/keypoints.h"
+#include "tokenizer/chat_template.h"
+#include "tokenizer/tokenizer.h"
 
 namespace {
 
@@ -72,6 +72,71 @@ taihri::ImageSize camera_model_input(int w, int h, const taihri::Intrinsics& k, 
   const taihri::PreprocessConfig pre = taihri::with_pixel_limits(
       config.preprocess, config.task.task_min_pixels, config.task.task_max_pixels);
   return taihri::model_input_size(g.crop.width, g.crop.height, pre);
+}
+
+// The frame a default run encodes: the whole 448x448 request of the performance targets.
+constexpr taihri::ImageSize kDefaultFrame{448, 448};
+
+// The text a real request adds around its image, and the length of its answer, in this model's
+// tokens: a three-joint keypoint question in TAIHRI's chat template, and a box-less three-joint
+// answer (each bin written in full, as the stock vocabulary spells it digit by digit).
+struct RealRequest {
+  int64_t prompt_text_tokens = 0;
+  int64_t answer_tokens = 0;
+};
+
+RealRequest real_request_tokens(const taihri::ModelFile& file) {
+  const taihri::tok::Tokenizer tokenizer = taihri::tok::Tokenizer::from_blob(file.tokenizer_section());
+  const std::vector<int> joints = {taihri::joint_index("right_shoulder"), taihri::joint_index("right_elbow"),
+                                   taihri::joint_index("right_wrist")};
+  std::vector<taihri::tok::ChatMessage> messages;
+  const std::string& system = file.config().task.system_prompt;
+  if (!system.empty()) messages.push_back({taihri::tok::ChatRole::System, {taihri::tok::ChatItem::Text(system)}});
+  messages.push_back({taihri::tok::ChatRole::User,
+                      {taihri::tok::ChatItem::Image(1), taihri::tok::ChatItem::Text(taihri::keypoint_prompt(joints))}});
+  RealRequest real;
+  real.prompt_text_tokens = int64_t(taihri::tok::build_chat_prompt(tokenizer, messages).ids.size()) - 1;
+  std::string answer = "<|kpt2d_start|>";
+  for (int j : joints) answer += "<|" + std::string(taihri::kJointNames[size_t(j)]) + "|><512>, <384>";
+  answer += "<|kpt2d_end|><|kpt3d_start|>";
+  for (int j : joints) answer += "<|" + std::string(taihri::kJointNames[size_t(j)]) + "|><512>, <384>, <256>";
+  answer += "<|kpt3d_end|><|im_end|>";
+  real.answer_tokens = int64_t(tokenizer.encode(answer).size());
+  return real;
+}
+
+// llama-bench's kind of table: one row per stage with its time and rate.
+void print_table(const nlohmann::ordered_json& r) {
+  const std::string isa = r["isa"].get<std::string>();
+  std::printf("model %s, isa %s, %d threads, kv cache %s, peak RSS %.0f MB\n\n", r["model"].get<std::string>().c_str(),
+              isa.c_str(), r["threads"].get<int>(), r["kv_cache"].get<std::string>().c_str(),
+              r["peak_rss_mb"].get<double>());
+  std::printf("| %-34s | %10s | %15s |\n", "stage", "ms", "rate");
+  std::printf("| %-34s | %10s | %15s |\n", "----------------------------------", "---------:", "--------------:");
+  auto row = [](const std::string& stage, double ms, const std::string& rate) {
+    std::printf("| %-34s | %10.1f | %15s |\n", stage.c_str(), ms, rate.c_str());
+  };
+  auto per_s = [](double v, const char* unit) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.1f %s", v, unit);
+    return std::string(text);
+  };
+  row("load", r["load_ms"].get<double>(), "");
+  if (r.contains("model_input")) {
+    row("vision " + r["model_input"].get<std::string>() + " (" + std::to_string(r["image_tokens"].get<int64_t>()) +
+            " image tokens)",
+        r["vision_ms"].get<double>(), "");
+  }
+  const double prompt = r["prompt_tokens"].get<double>(), gen = r["gen_tokens"].get<double>();
+  const double prefill_ms = prompt / r["prefill_tok_s"].get<double>() * 1e3;
+  const double decode_ms = gen / r["decode_tok_s"].get<double>() * 1e3;
+  row("prefill pp" + std::to_string(int64_t(prompt)), prefill_ms, per_s(r["prefill_tok_s"].get<double>(), "tok/s"));
+  row("decode tg" + std::to_string(int64_t(gen)), decode_ms, per_s(r["decode_tok_s"].get<double>(), "tok/s"));
+  row("ttft (vision + prefill)", r["ttft_ms"].get<double>(), "");
+  row("total (ttft + decode)", r["total_ms"].get<double>(), "");
+  std::printf("\nread bandwidth %.1f GB/s (best %.1f); decode roofline %.1f tok/s, reached %.0f%%\n",
+              r["read_bw_gbs"].get<double>(), r["read_bw_best_gbs"].get<double>(),
+              r["decode_roofline_tok_s"].get<double>(), 100 * r["decode_roofline_share"].get<double>());
 }
 
 // A random RGB frame whose focal unification keeps its size (fx = the unified focal), for the
@@ -192,37 +257,47 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
   return rows;
 }
 
-int run_bench(const std::vector<std::string>& args) {
-  taihri::app::Flags flags(
-      args, {"model", "image-size", "camera", "fx", "camera-info", "prompt-tokens", "gen-tokens", "threads", "json",
-             "kv-cache", "questions"},
-      {"help", "answers"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr,
-                 "usage: taihri bench --model FILE [--image-size WxH | --camera WxH --fx F | --camera-info FILE]\n"
-                 "                    [--prompt-tokens N] [--gen-tokens N] [--threads T] [--answers] [--questions N]\n"
-                 "                    [--kv-cache f32|f16] [--json out.json]\n"
-                 "  --camera-info FILE  a calibration file with the camera's size (JSON, OpenCV or ROS YAML):\n"
-                 "                      the frame --camera WxH --fx F would give, with its own fy, cx, cy\n"
-                 "  --answers           whole requests on a random frame (448x448 or --image-size) per decoder mode\n"
-                 "  --questions N       N (2..64) questions on one encoded frame: first_question_ttft_ms,\n"
-                 "                      next_question_ttft_ms, first_question_ms, next_question_ms\n");
-    return flags.has("help") ? 0 : 2;
-  }
+const taihri::app::CommandSpec kBenchSpec{
+    "--model M [--image-size WxH | --camera WxH --fx F | --camera-info FILE | --no-image]\n"
+    "    [--prompt-tokens N] [--gen-tokens N] [--answers] [--questions N] [--json OUT] [flags]",
+    taihri::app::with_flags(
+        {
+            {"model", "FILE", "the .taihri model file (bench/make_models.sh writes full-size random ones)", false, 'm'},
+            {"image-size", "WxH",
+             "the frame, as the processor's resize of a WxH image (default 448x448, focal already unified)"},
+            {"camera", "WxH", "or a WxH camera frame at focal --fx, after TAIHRI's focal unification and pixel limits"},
+            {"fx", "PX", "the focal length of --camera, in pixels"},
+            {"camera-info", "FILE", "or a calibration file with the camera's size (JSON, OpenCV or ROS YAML)"},
+            {"no-image", "", "no image: the prefill is the prompt's text tokens alone"},
+            {"prompt-tokens", "N",
+             "text tokens after the image (default: those of a real three-joint request's prompt,\n"
+             "chat template and system prompt included)"},
+            {"gen-tokens", "N",
+             "decode steps (default: the tokens of a three-joint answer in this model's vocabulary)"},
+            {"answers", "",
+             "also time whole requests through the session (three and six joints) per decoder mode"},
+            {"questions", "N", "also time N (2..64) questions on one encoded frame"},
+            {"json", "OUT", "write the report as JSON there (-: standard output, instead of the table)"},
+        },
+        taihri::app::session_flag_specs()),
+    {},
+    0,
+    "The table gives each stage's time and rate; ttft is vision + prefill (the first answer token) and\n"
+    "total adds the decode. Every figure is also in the JSON (docs/performance.md lists the keys).\n"};
+
+int run_bench(const taihri::app::Flags& flags) {
   if (flags.get("camera").has_value() != flags.get("fx").has_value()) {
     throw taihri::Error("--camera and --fx go together");
   }
-  if (flags.has("camera") + flags.has("image-size") + flags.has("camera-info") > 1) {
-    throw taihri::Error("give one of --image-size, --camera and --camera-info");
+  if (flags.has("camera") + flags.has("image-size") + flags.has("camera-info") + flags.has("no-image") > 1) {
+    throw taihri::Error("give one of --image-size, --camera, --camera-info and --no-image");
   }
-  const long long prompt_tokens = flags.get_int("prompt-tokens", 512);
-  const long long gen_tokens = flags.get_int("gen-tokens", 32);
+  if (flags.has("verbose")) throw taihri::Error("--verbose does not apply to bench: its report has every stage");
   const long long threads = flags.get_int("threads", 0);
-  if (prompt_tokens < 1 || prompt_tokens > 32768) throw taihri::Error("--prompt-tokens must be 1..32768");
-  if (gen_tokens < 1 || gen_tokens > 4096) throw taihri::Error("--gen-tokens must be 1..4096");
   if (threads < 0 || threads > 256) throw taihri::Error("--threads must be 0..256");
   const long long questions = flags.get_int("questions", 0);
   if (flags.has("questions") && (questions < 2 || questions > 64)) throw taihri::Error("--questions must be 2..64");
+  const std::string json_path = flags.get_or("json", "");
 
   const Clock::time_point load_start = Clock::now();
   const taihri::ModelFile file = taihri::ModelFile::open(flags.require("model"));
@@ -235,13 +310,20 @@ int run_bench(const std::vector<std::string>& args) {
   text.set_thread_pool(&pool);
   const double load_ms = ms_since(load_start);
   const taihri::ModelConfig& config = file.config();
+  const RealRequest real = real_request_tokens(file);
+  const long long prompt_tokens = flags.get_int("prompt-tokens", real.prompt_text_tokens);
+  const long long gen_tokens = flags.get_int("gen-tokens", real.answer_tokens);
+  if (prompt_tokens < 1 || prompt_tokens > 32768) throw taihri::Error("--prompt-tokens must be 1..32768");
+  if (gen_tokens < 1 || gen_tokens > 4096) throw taihri::Error("--gen-tokens must be 1..4096");
 
   std::mt19937 rng(1);
   double vision_ms = 0, vision_first_ms = 0;
   taihri::VisionFeatures image;
   std::vector<taihri::PatchGrid> grids;
   std::optional<taihri::ImageSize> input_size;
-  if (const auto size = flags.get("image-size")) {
+  if (!flags.has("image-size") && !flags.has("camera") && !flags.has("camera-info") && !flags.has("no-image")) {
+    input_size = taihri::model_input_size(kDefaultFrame.width, kDefaultFrame.height, config.preprocess);
+  } else if (const auto size = flags.get("image-size")) {
     const auto [w, h] = parse_size(*size);
     input_size = taihri::model_input_size(w, h, config.preprocess);
   } else if (const auto camera = flags.get("camera")) {
@@ -354,26 +436,21 @@ int run_bench(const std::vector<std::string>& args) {
   report["file_mb"] = double(file.file_size()) / 1e6;
   if (flags.has("answers")) {
     report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),
-                                      input_size.value_or(taihri::ImageSize{448, 448}),
+                                      input_size.value_or(kDefaultFrame),
                                       config.task.unified_focal);
   }
   if (questions) {
     report["questions"] = bench_questions(file.path(), int(threads), text.kv_cache_type(),
-                                          input_size.value_or(taihri::ImageSize{448, 448}),
+                                          input_size.value_or(kDefaultFrame),
                                           config.task.unified_focal, int(questions));
   }
-  const std::string text_report = report.dump(2);
-  std::printf("%s\n", text_report.c_str());
-  if (const auto path = flags.get("json")) {
-    std::ofstream out(*path);
-    out << text_report << "\n";
-    if (!out) throw taihri::Error("cannot write " + *path);
-  }
+  if (json_path != "-") print_table(report);
+  if (!json_path.empty()) taihri::app::write_output(json_path, report.dump(2) + "\n");
   return 0;
 }
 
-const taihri::app::CommandRegistrar registrar(
-    "bench", "time one request on a model file (load, vision, prefill, decode, roofline)",
-    run_bench);
-
 }  // namespace
+
+TAIHRI_COMMAND(bench, kUser, "time one request on a model file (load, vision, prefill, decode, roofline)", kBenchSpec) {
+  return run_bench(flags);
+}

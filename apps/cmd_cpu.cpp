@@ -8,12 +8,18 @@
 #include "kernels/cpu_features.h"
 #include "kernels/dispatch.h"
 
-TAIHRI_COMMAND(cpu, "print the CPU features found and the kernel paths chosen for them") {
-  taihri::app::Flags flags(args, {}, {"help"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr, "usage: taihri cpu   (TAIHRI_ISA=<isa> forces a kernel path)\n");
-    return flags.has("help") ? 0 : 2;
-  }
+namespace {
+
+const taihri::app::CommandSpec kCpuSpec{
+    "",
+    {},
+    {},
+    0,
+    "TAIHRI_ISA=<isa> (one of the supported isas it lists) forces a kernel path, here as in every command.\n"};
+
+}  // namespace
+
+TAIHRI_COMMAND(cpu, kUser, "print the CPU features found and the kernel paths chosen for them", kCpuSpec) {
   namespace k = taihri::kernels;
   std::string supported;
   for (k::Isa isa : k::supported_isas()) supported += std::string(supported.empty() ? "" : " ") + k::isa_name(isa);

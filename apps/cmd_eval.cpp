@@ -12,20 +12,27 @@
 
 namespace {
 
-const char kUsage[] =
-    "usage: taihri eval --pred pred.jsonl --gt gt.jsonl [--pck-mm 150] [--joints a,b,c]\n"
-    "                   [--reward-delta M] [--reward-tau M] [--reward-lambda L] [--reward-kappa M]\n"
-    "                   [--reward-2d-delta PX] [--reward-2d-tau PX] [--reward-2d-lambda L]\n"
-    "                   [--reward-2d-kappa PX] [--json OUT]\n"
-    "  --pred F        result JSON lines of taihri run/parse, each with \"image\"\n"
-    "  --gt F          ground-truth JSON lines: image, joints_3d (metres), optional joints_2d\n"
-    "  --pck-mm T      PCK counts joints with an error below T millimetres (default 150)\n"
-    "  --joints LIST   evaluate these joints in every image (default: those each prediction names)\n"
-    "  --reward-*      RFT reward parameters for 3D errors in metres (defaults 0.1, 0.05, 0.5, 0.15)\n"
-    "  --reward-2d-*   the same for 2D errors in pixels (defaults 10, 200, 0.5, 20)\n"
-    "  --json OUT      write the report there instead of standard output\n"
-    "Predictions with \"confidence\" (taihri run) add each set's calibration: Spearman correlation of\n"
-    "the predicted 3D spread with the error, coverage of +-2 std per axis, errors split by in_frame.\n";
+const taihri::app::CommandSpec kEvalSpec{
+    "--pred pred.jsonl --gt gt.jsonl [--pck-mm MM] [--joints LIST] [--reward-* ...] [--json OUT]",
+    {
+        {"pred", "FILE", "result JSON lines of taihri run or parse, each with \"image\""},
+        {"gt", "FILE", "ground-truth JSON lines: image, joints_3d (metres), optional joints_2d (pixels)"},
+        {"pck-mm", "MM", "PCK counts joints with a 3D error below MM millimetres (default 150)"},
+        {"joints", "LIST", "evaluate these joints in every image (default: those each prediction names)"},
+        {"reward-delta", "M", "RFT reward for 3D errors: the error it starts to fall at, metres (default 0.1)"},
+        {"reward-tau", "M", "RFT reward for 3D errors: its fall's scale, metres (default 0.05)"},
+        {"reward-lambda", "L", "RFT reward for 3D errors: the weight of its tail (default 0.5)"},
+        {"reward-kappa", "M", "RFT reward for 3D errors: the tail's scale, metres (default 0.15)"},
+        {"reward-2d-delta", "PX", "the same for 2D errors, in pixels (default 10)"},
+        {"reward-2d-tau", "PX", "the same for 2D errors, in pixels (default 200)"},
+        {"reward-2d-lambda", "L", "the same for 2D errors (default 0.5)"},
+        {"reward-2d-kappa", "PX", "the same for 2D errors, in pixels (default 20)"},
+        {"json", "OUT", "write the report there (- or absent: standard output)"},
+    },
+    {},
+    0,
+    "Predictions with \"confidence\" (taihri run) add each set's calibration: Spearman correlation of the\n"
+    "predicted 3D spread with the error, coverage of +-2 std per axis, errors split by in_frame.\n"};
 
 taihri::RewardOptions reward_options(const taihri::app::Flags& flags, const std::string& prefix,
                                      taihri::RewardOptions o) {
@@ -38,19 +45,7 @@ taihri::RewardOptions reward_options(const taihri::app::Flags& flags, const std:
 
 }  // namespace
 
-TAIHRI_COMMAND(eval, "G-MPJPE, PCK and RFT reward of predictions against ground truth") {
-  const taihri::app::Flags flags(
-      args,
-      {"pred", "gt", "pck-mm", "joints", "json", "reward-delta", "reward-tau", "reward-lambda",
-       "reward-kappa", "reward-2d-delta", "reward-2d-tau", "reward-2d-lambda", "reward-2d-kappa"},
-      {"help"});
-  if (flags.has("help")) {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
-  if (!flags.positionals().empty()) {
-    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
-  }
+TAIHRI_COMMAND(eval, kUser, "G-MPJPE, PCK and RFT reward of predictions against ground truth", kEvalSpec) {
   taihri::EvalOptions options;
   options.pck_mm = flags.get_double("pck-mm", options.pck_mm);
   options.reward_3d = reward_options(flags, "reward-", options.reward_3d);
@@ -60,11 +55,6 @@ TAIHRI_COMMAND(eval, "G-MPJPE, PCK and RFT reward of predictions against ground 
   const auto ground_truth = taihri::read_ground_truth_jsonl(flags.require("gt"));
   const taihri::EvalReport report = taihri::evaluate(ground_truth, predictions, options);
   const std::string json = taihri::eval_report_json(report, options) + "\n";
-  if (auto out_path = flags.get("json")) {
-    std::ofstream out(*out_path, std::ios::binary);
-    if (!(out << json)) throw taihri::Error("cannot write " + *out_path);
-  } else {
-    std::fputs(json.c_str(), stdout);
-  }
+  taihri::app::write_output(flags.get_or("json", "-"), json);
   return 0;
 }

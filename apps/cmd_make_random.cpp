@@ -1,5 +1,4 @@
-// taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --weights f32|bf16|q8|q4 --out FILE
-//                    --tokenizer tokenizer.json [--seed N]
+// taihri make-random: a model file of the real shapes with random weights.
 #include <cstdio>
 
 #include "apps/command.h"
@@ -9,15 +8,25 @@
 #include "weights_tools/make_random.h"
 #include "weights_tools/storage_policy.h"
 
-TAIHRI_COMMAND(make_random, "write a full-size model file with random weights (for benchmarks)") {
-  taihri::app::Flags flags(args, {"preset", "weights", "out", "tokenizer", "seed"}, {"help"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr,
-                 "usage: taihri make-random --preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE [--weights f32|bf16|q8|q4|q4_0]\n"
-                 "                          --tokenizer tokenizer.json [--seed N]\n"
-                 "  The tokenizer.json (e.g. the one of a Qwen3-VL checkpoint) is embedded in the file.\n");
-    return flags.has("help") ? 0 : 2;
-  }
+namespace {
+
+const taihri::app::CommandSpec kMakeRandomSpec{
+    "--preset qwen3vl-2b|qwen3vl-4b|tiny --out FILE --tokenizer tokenizer.json [--weights TYPE] [--seed N]",
+    {
+        {"preset", "NAME", "qwen3vl-2b, qwen3vl-4b (full-size shapes) or tiny (the fixtures' shapes)"},
+        {"out", "FILE", "the model file to write"},
+        {"tokenizer", "FILE", "the tokenizer.json to embed (e.g. a Qwen3-VL checkpoint's)"},
+        {"weights", "TYPE", "f32, bf16 (default), q8, q4 or q4_0, as taihri convert --weights"},
+        {"seed", "N", "the random generator's seed (default 1)"},
+    },
+    {},
+    0,
+    "A developer tool: random weights of the real shapes, for benchmarks (bench/make_models.sh) and tests.\n"};
+
+}  // namespace
+
+TAIHRI_COMMAND(make_random, kDeveloper, "write a full-size model file with random weights (for benchmarks)",
+               kMakeRandomSpec) {
   taihri::RandomModelOptions o;
   o.preset = flags.require("preset");
   std::string weights = flags.get_or("weights", "bf16");

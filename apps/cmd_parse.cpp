@@ -2,6 +2,7 @@
 // elsewhere (e.g. by the reference model on a GPU), writing the same result JSON.
 #include <cstdio>
 #include <fstream>
+#include <iostream>
 #include <optional>
 #include <string>
 #include <vector>
@@ -10,6 +11,7 @@
 #include "apps/command.h"
 #include "apps/flags.h"
 #include "runtime/model/model_config.h"
+#include "runtime/model/model_file.h"
 #include "runtime/taihri/input.h"
 #include "taihri/error.h"
 #include "taihri/geometry.h"
@@ -19,21 +21,40 @@
 
 namespace {
 
-const char kUsage[] =
-    "usage: taihri parse (--text \"<raw TAIHRI output>\" | --text-file F) --image-size WxH\n"
-    "                    (--fx F [--fy F] --cx C --cy C | --camera-info FILE) [--crop N] [--keypoints a,b,c]\n"
-    "                    [--extrinsics cam_to_base.json] [--task T] [--image NAME]\n"
-    "                    [--json OUT] [--compact]\n"
-    "  --image-size WxH  the original image's size, in pixels\n"
-    "%s"
-    "  --crop N          the centre crop the model input had (at most N x N after focal\n"
-    "                    unification; default none)\n"
-    "  --keypoints LIST  the joints that were requested; any the text lacks are reported\n"
-    "  --extrinsics F    4x4 camera-to-base transform (docs/robot-frame.md): adds keypoints_robot\n"
-    "  --task T          hand_shake, shoulder_massage, hug or lift_from_wheelchair: adds targets\n"
-    "  --image NAME      written as \"image\" (for taihri eval)\n"
-    "  --json OUT        write the JSON there instead of standard output\n"
-    "  --compact         one line (JSON lines)\n";
+const taihri::app::CommandSpec kParseSpec{
+    "(--text \"<raw TAIHRI output>\" | --text-file F) --image-size WxH\n"
+    "    (--fx F [--fy F] --cx C --cy C | --camera-info FILE) [--model M | --unified-focal F] [flags]",
+    taihri::app::with_flags(
+        {
+            {"text", "TEXT", "the model's answer text (what TAIHRI wrote, special tokens included)"},
+            {"text-file", "FILE", "read the answer text from FILE instead (- : standard input)"},
+            {"image-size", "WxH", "the original image's size, in pixels"},
+        },
+        taihri::app::with_flags(
+            taihri::app::camera_flag_specs(),
+            {
+                {"model", "FILE",
+                 "take the unified focal and the interaction volume from this model file, as taihri run\n"
+                 "does (the answer then decodes to run's pixels and metres exactly)",
+                 false, 'm'},
+                {"unified-focal", "PX",
+                 "the focal length the image was unified to (default 1000, TAIHRI's; --model gives the\n"
+                 "model's)"},
+                {"crop", "PX",
+                 "the centre crop the model input had, at most PX x PX pixels of the focal-unified image\n"
+                 "(default 0: none)"},
+                {"keypoints", "LIST", "the joints that were requested; any the text lacks are reported"},
+                {"extrinsics", "FILE", "camera-to-robot-base transform (docs/robot-frame.md): adds keypoints_robot"},
+                {"task", "T", "hand_shake, shoulder_massage, hug or lift_from_wheelchair: adds the task's targets"},
+                {"image", "NAME", "written as \"image\" (for taihri eval)"},
+                {"json", "OUT", "write the JSON there (- or absent: standard output)"},
+                {"compact", "", "one line (JSON lines) instead of indented JSON"},
+                {"full-precision", "", "write every digit of the numbers (default: 0.1 mm and 0.01 px)"},
+            })),
+    {},
+    0,
+    "No model runs: the decoding and geometry of taihri run are applied to text produced elsewhere (e.g.\n"
+    "by the reference model on a GPU), and the same result JSON is written (docs/json-schema.md).\n"};
 
 struct ImageSize {
   int width;
@@ -52,34 +73,27 @@ ImageSize parse_image_size(const std::string& text) {
 }
 
 std::string read_file(const std::string& path) {
+  if (path == "-") return std::string(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw taihri::Error("cannot open " + path);
+  if (!in) throw taihri::Error("cannot open --text-file '" + path + "'");
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
 }  // namespace
 
-TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no model)") {
-  const taihri::app::Flags flags(args,
-                                 {"text", "text-file", "image-size", "fx", "fy", "cx", "cy", "camera-info",
-                                  "crop", "keypoints", "extrinsics", "task", "image", "json"},
-                                 {"help", "compact"});
-  if (flags.has("help")) {
-    std::printf(kUsage, taihri::app::kCameraFlagsUsage);
-    return 0;
-  }
-  if (!flags.positionals().empty()) {
-    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
-  }
+TAIHRI_COMMAND(parse, kUser, "decode TAIHRI output text into pixels and metres (no model runs)", kParseSpec) {
   if (flags.has("text") == flags.has("text-file")) {
     throw taihri::Error("give the answer with exactly one of --text and --text-file");
+  }
+  if (flags.has("model") && flags.has("unified-focal")) {
+    throw taihri::Error("give --model or --unified-focal, not both: the model file holds its unified focal");
   }
   const std::string text =
       flags.has("text") ? flags.require("text") : read_file(flags.require("text-file"));
   const ImageSize size = parse_image_size(flags.require("image-size"));
   const std::optional<taihri::app::CameraSource> camera = taihri::app::CameraSource::from_flags(flags);
   if (!camera) throw taihri::Error("give the camera with --fx, --cx, --cy (--fy) or --camera-info FILE");
-  std::vector<std::string> camera_problems;
+  std::vector<taihri::Problem> camera_problems;
   const taihri::Intrinsics intrinsics = camera->for_image(size.width, size.height, camera_problems);
   const long long crop = flags.get_int("crop", 0);
   if (flags.has("crop") && (crop <= 0 || crop > 65536)) {
@@ -93,9 +107,12 @@ TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no mode
   if (auto path = flags.get("extrinsics")) options.extrinsics = taihri::load_extrinsics(*path);
   if (auto task = flags.get("task")) options.task = &taihri::find_task(*task);
   options.indent = flags.has("compact") ? -1 : 2;
+  options.full_precision = flags.has("full-precision");
 
   // Without a model file, TAIHRI's own task settings (unified focal 1000, its volume) apply.
-  const taihri::TaskConfig task_config;
+  taihri::TaskConfig task_config;
+  if (auto model = flags.get("model")) task_config = taihri::ModelFile::open(*model).config().task;
+  task_config.unified_focal = flags.get_double("unified-focal", task_config.unified_focal);
   const taihri::InputGeometry geometry = taihri::plan_input_geometry(
       size.width, size.height, intrinsics,
       taihri::geometry_options(task_config, static_cast<int>(crop)));
@@ -103,11 +120,6 @@ TAIHRI_COMMAND(parse, "decode TAIHRI output text into pixels and metres (no mode
       text, geometry, taihri::interaction_volume(task_config), requested);
   result.problems.insert(result.problems.begin(), camera_problems.begin(), camera_problems.end());
   const std::string json = taihri::result_to_json(result, geometry, options) + "\n";
-  if (auto out_path = flags.get("json")) {
-    std::ofstream out(*out_path, std::ios::binary);
-    if (!(out << json)) throw taihri::Error("cannot write " + *out_path);
-  } else {
-    std::fputs(json.c_str(), stdout);
-  }
+  taihri::app::write_output(flags.get_or("json", "-"), json);
   return 0;
 }

@@ -17,14 +17,21 @@
 
 namespace {
 
-const char kUsage[] =
-    "usage: taihri preprocess --image IN --out OUT [--size WxH] [--filter bicubic|lanczos]\n"
-    "                         [--min-pixels N] [--max-pixels N]\n"
-    "  --size WxH      resize to exactly W x H; without it, smart_resize to multiples of 32\n"
-    "                  within the pixel limits, as the Qwen3-VL processor does\n"
-    "  --filter F      bicubic (the processor's, default) or lanczos (TAIHRI's focal unification)\n"
-    "  --min-pixels N  smart_resize lower limit (default 65536; TAIHRI uses 12544)\n"
-    "  --max-pixels N  smart_resize upper limit (default 16777216; TAIHRI uses 2007040)\n";
+const taihri::app::CommandSpec kPreprocessSpec{
+    "--image IN --out OUT [--size WxH] [--filter bicubic|lanczos] [--min-pixels N] [--max-pixels N]",
+    {
+        {"image", "FILE", "the image to resize"},
+        {"out", "FILE", "write the resized image there (PNG keeps it exact); never the input"},
+        {"size", "WxH",
+         "resize to exactly W x H pixels; without it, smart_resize to multiples of 32 within the pixel\n"
+         "limits, as the Qwen3-VL processor does"},
+        {"filter", "bicubic|lanczos", "bicubic (the processor's, default) or lanczos (TAIHRI's focal unification)"},
+        {"min-pixels", "N", "smart_resize lower limit in pixels (default 65536; TAIHRI uses 12544)"},
+        {"max-pixels", "N", "smart_resize upper limit in pixels (default 16777216; TAIHRI uses 2007040)"},
+    },
+    {},
+    0,
+    "A developer tool: it shows the Pillow-exact resampling the model's preprocessing applies.\n"};
 
 struct Size {
   int width;
@@ -44,16 +51,7 @@ Size parse_size(const std::string& text) {
 
 }  // namespace
 
-TAIHRI_COMMAND(preprocess, "resize an image exactly as the model's preprocessing does") {
-  const taihri::app::Flags flags(
-      args, {"image", "out", "size", "filter", "min-pixels", "max-pixels"}, {"help"});
-  if (flags.has("help")) {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
-  if (!flags.positionals().empty()) {
-    throw taihri::Error("unexpected argument '" + flags.positionals().front() + "'");
-  }
+TAIHRI_COMMAND(preprocess, kDeveloper, "resize an image exactly as the model's preprocessing does", kPreprocessSpec) {
   const std::string in_path = flags.require("image");
   const std::string out_path = flags.require("out");
   taihri::PreprocessConfig config;

@@ -33,37 +33,73 @@ namespace {
 namespace fs = std::filesystem;
 using taihri::Error;
 
-constexpr const char* kUsage =
-    "usage: taihri run --model M (--image I | --image-dir DIR | --image-list FILE | --video PATH|/dev/videoN)\n"
-    "                  (--fx F [--fy F] --cx C --cy C | --camera-info FILE)\n"
-    "                  (--prompt \"...\" | --keypoints a,b,c | --task T)...\n"
-    "                  [--json out.json] [--overlay out.png | --overlay-dir DIR] [--extrinsics cam_to_base.json]\n"
-    "                  [--threads N] [--crop N]\n"
-    "                  [--box on|off|optional] [--max-tokens N] [--repetition-penalty P] [--any-order]\n"
-    "                  [--min-pixels N] [--max-pixels N] [--bin-decoding argmax|median] [--unconstrained]\n"
-    "                  [--kv-cache f32|f16] [--no-jump-forward] [--verbose]\n"
-    "                  [--every N] [--max-frames N] [--overlay-video OUT.mp4|.avi]\n"
-    "                  [--smooth one-euro[:min_cutoff,beta,d_cutoff]] [--smooth-reset N] [--min-confidence P]\n"
-    "       taihri run --model M --stream [--threads N] [--kv-cache f32|f16] [--verbose]\n"
-    "  The JSON goes to stdout without --json; batch modes write one JSON line per image.\n"
-    "  Cameras: --fx/--fy/--cx/--cy or --camera-info (JSON, OpenCV YAML/XML, ROS camera_info YAML,\n"
-    "  scaled to each image); with --image-dir a NAME.json beside NAME.png or a camera_info.yaml in\n"
-    "  the folder gives an image its own; --image-list lines may be JSON objects {image, fx, fy, cx,\n"
-    "  cy | camera_info, prompt | keypoints | task, id} with paths relative to the list. A frame's own\n"
-    "  camera comes before the command line's; its own question is asked when the command line asks none.\n"
-    "  Questions: each --prompt, --keypoints and --task is one, answered in the order given from one\n"
-    "  encoding of the frame (a JSON line each, with \"question\"); a single --task beside a single\n"
-    "  --prompt or --keypoints adds its targets to that answer.\n"
-    "  --video: a video file or a V4L2 camera; one JSON line per processed frame (and question) with\n"
-    "  \"frame\" and \"timestamp_ms\"; --every N processes one frame in N; Ctrl-C stops after the\n"
-    "  current frame. --smooth filters each joint over the frames (One Euro; defaults 1 Hz, 0.02,\n"
-    "  1 Hz) and keeps the unfiltered values under \"raw\"; --smooth-reset N (default 5) restarts a\n"
-    "  joint missing for more than N frames.\n"
-    "  --min-confidence P (0..1): a joint whose probability mass within +-5 bins (mass_5) is below P\n"
-    "  is reported missing, with a low_confidence problem (docs/json-schema.md, \"Confidence\").\n"
-    "  --stream: one request JSON per line on stdin (the body of `taihri serve`'s POST /v1/keypoints,\n"
-    "  with `image` a path or `image_base64`), one answer line per request on stdout, in order;\n"
-    "  a bad line is answered {\"id\": ..., \"error\": {\"code\", \"message\"}} (docs/serving.md).\n";
+const taihri::app::CommandSpec kRunSpec{
+    "--model M (--image I | --image-dir DIR | --image-list FILE | --video PATH|/dev/videoN)\n"
+    "    (--fx F [--fy F] --cx C --cy C | --camera-info FILE) (--prompt \"...\" | --keypoints a,b,c | --task T)...\n"
+    "    [--json OUT] [--overlay OUT.png | --overlay-dir DIR] [--extrinsics FILE] [flags]\n"
+    "--model M --stream [--threads N] [--kv-cache f32|f16] [--smooth ...] [--verbose]",
+    taihri::app::with_flags(
+        taihri::app::with_flags(
+            {
+                {"model", "FILE", "the .taihri model file (taihri convert makes one from a Hugging Face folder)", false, 'm'},
+                {"image", "FILE", "one image (PNG, JPEG, BMP or WebP); - reads it from standard input"},
+                {"image-dir", "DIR", "every image in DIR, in name order: one JSON line each"},
+                {"image-list", "FILE",
+                 "images listed one per line: a path, or a JSON object {image, fx, fy, cx, cy | camera_info,\n"
+                 "prompt | keypoints | task, id}; paths relative to the list file"},
+                {"video", "PATH", "a video file or a V4L2 camera (/dev/videoN): one JSON line per processed frame"},
+            },
+            taihri::app::camera_flag_specs()),
+        taihri::app::with_flags(
+            {
+                {"prompt", "TEXT", "a question in words, e.g. \"shake my right hand\"", true, 'p'},
+                {"keypoints", "LIST", "joints by name, comma-separated (e.g. left_wrist,right_wrist)", true},
+                {"task", "T",
+                 "hand_shake, shoulder_massage, hug or lift_from_wheelchair: alone it asks for the task's\n"
+                 "joints; beside one --prompt or --keypoints it adds the task's targets to that answer",
+                 true},
+                {"json", "OUT", "write the JSON there (- or absent: standard output)"},
+                {"overlay", "OUT.png", "draw the answer on the image and write it there (one --image)"},
+                {"overlay-dir", "DIR", "write each image's overlay into DIR (batch modes)"},
+                {"overlay-video", "OUT", "with --video: write the frames with their overlays (.mp4 or .avi)"},
+                {"extrinsics", "FILE",
+                 "camera-to-robot-base transform (docs/robot-frame.md): adds keypoints_robot and targets in the\n"
+                 "base frame"},
+                {"crop", "PX",
+                 "centre-crop the focal-unified image to at most PX x PX pixels before the model (default 0: none)"},
+                {"box", "on|off|optional", "whether the answer starts with a person box (default optional)"},
+                {"max-tokens", "N", "at most N answer tokens (default 0: the model file's generation limit)"},
+                {"repetition-penalty", "P", "penalty on token ids already in the prompt or answer (default: the model file's,\n1.05 for TAIHRI; 1 disables it)"},
+                {"any-order", "", "let the model choose the order of the requested joints"},
+                {"min-pixels", "N", "lower bound on the model input's pixel count (default: the model's)"},
+                {"max-pixels", "N", "upper bound on the model input's pixel count (default: the model's)"},
+                {"bin-decoding", "argmax|median",
+                 "how a coordinate is read from its bin distribution (default argmax: the token written)"},
+                {"unconstrained", "", "decode without the answer grammar (the model may write anything)"},
+                {"no-jump-forward", "", "run the model on tokens the grammar forces too (slower; for tests)"},
+                {"every", "N", "with --video: process one frame in N (default 1)"},
+                {"max-frames", "N", "with --video: stop after N processed frames (default 0: the whole stream)"},
+                {"smooth", "one-euro[:MIN_CUTOFF,BETA,D_CUTOFF]",
+                 "filter each joint over the frames (One Euro; defaults 1 Hz, 0.02, 1 Hz); the unfiltered\n"
+                 "values stay under \"raw\""},
+                {"smooth-reset", "N", "restart a joint's filter when it was missing for more than N frames (default 5)"},
+                {"min-confidence", "P",
+                 "0..1: report a joint missing when its probability within +-5 bins is below P\n"
+                 "(a low_confidence problem; default: keep every joint)"},
+                {"full-precision", "", "write every digit of the numbers (default: 0.1 mm and 0.01 px)"},
+                {"stream", "",
+                 "read one request JSON per line on standard input (the body of taihri serve's POST\n"
+                 "/v1/keypoints, with image a path or image_base64) and answer each with one line"},
+            },
+            taihri::app::session_flag_specs())),
+    {},
+    0,
+    "The JSON goes to standard output without --json; batch modes and --video write one JSON line per\n"
+    "image or frame. A frame's own camera (NAME.json beside NAME.png, camera_info.yaml in the folder, a list\n"
+    "line's fields) comes before the command line's; its own question is asked when the command line asks\n"
+    "none. Each --prompt, --keypoints and --task is one question, answered in the order given from one\n"
+    "encoding of the frame (a JSON line each, with \"question\"). Ctrl-C stops --video after the current\n"
+    "frame. Schemas: docs/json-schema.md; frames and cameras: docs/frames.md; --stream: docs/serving.md.\n"};
 
 // --threads, --kv-cache and --verbose, shared by the one-shot and the stream modes.
 taihri::SessionOptions session_options_from(const taihri::app::Flags& flags) {
@@ -86,7 +122,7 @@ int run_stream_mode(const taihri::app::Flags& flags) {
                            "overlay", "overlay-dir", "extrinsics", "task", "crop", "box", "max-tokens",
                            "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "any-order",
                            "unconstrained", "no-jump-forward", "camera-info", "video", "every", "max-frames",
-                           "overlay-video", "min-confidence"}) {
+                           "overlay-video", "min-confidence", "full-precision"}) {
     if (flags.has(name)) throw Error(std::string("--") + name + " does not apply with --stream: each line carries its request");
   }
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
@@ -99,8 +135,6 @@ int run_stream_mode(const taihri::app::Flags& flags) {
   if (failures) std::fprintf(stderr, "taihri run --stream: %d request(s) failed\n", failures);
   return failures ? 1 : 0;
 }
-
-taihri::RgbImage load_image(const std::string& path) { return taihri::app::load_image_file(path); }
 
 // The options every question shares, from the command line.
 taihri::RequestOptions options_from_flags(const taihri::app::Flags& flags) {
@@ -180,13 +214,14 @@ struct RunContext {
   std::optional<taihri::RigidTransform> extrinsics;
   std::FILE* out = stdout;
   int indent = 2;
+  bool full_precision = false;  // --full-precision
 };
 
-// The answers of one image as JSON lines (or one indented object for a single image and
+// The answers of one decoded image as JSON lines (or one indented object for a single image and
 // question); returns them with the results for the overlay.
-std::vector<taihri::Result> run_image(const RunContext& c, const taihri::app::FrameJob& job) {
-  taihri::RgbImage image = load_image(job.image);
-  std::vector<std::string> camera_notes;
+std::vector<taihri::Result> run_image(const RunContext& c, const taihri::app::FrameJob& job,
+                                      const taihri::RgbImage& image) {
+  std::vector<taihri::Problem> camera_notes;
   const taihri::app::CameraSource& camera = job.camera ? *job.camera : *c.camera;
   taihri::Request request;
   request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
@@ -211,6 +246,7 @@ std::vector<taihri::Result> run_image(const RunContext& c, const taihri::app::Fr
     json.image = job.image;
     json.task = questions[i].task;
     json.extrinsics = c.extrinsics;
+    json.full_precision = c.full_precision;
     json.indent = results.size() > 1 ? -1 : c.indent;
     if (results.size() > 1) json.question = int(i);
     std::fprintf(c.out, "%s\n", answer_text(results[i], json, first).c_str());
@@ -253,7 +289,7 @@ int run_video(const taihri::app::Flags& flags, const RunContext& c) {
     taihri::app::Json first = {{"frame", frame.index}, {"timestamp_ms", frame.timestamp_ms}};
     try {
       const taihri::RgbImage image = taihri::from_cv_mat(frame.bgr);
-      std::vector<std::string> camera_notes;
+      std::vector<taihri::Problem> camera_notes;
       taihri::Request request;
       request.image = {image.pixels.data(), image.width, image.height, image.stride, taihri::ImageLayout::kRgb8};
       request.intrinsics = c.camera->for_image(image.width, image.height, camera_notes);
@@ -265,6 +301,7 @@ int run_video(const taihri::app::Flags& flags, const RunContext& c) {
         taihri::ResultJsonOptions json;
         json.task = c.questions[i].task;
         json.extrinsics = c.extrinsics;
+        json.full_precision = c.full_precision;
         json.indent = -1;
         if (results.size() > 1) json.question = int(i);
         taihri::app::Json last = taihri::app::Json::object();
@@ -304,19 +341,7 @@ int run_video(const taihri::app::Flags& flags, const RunContext& c) {
 
 }  // namespace
 
-TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JSON, overlay)") {
-  taihri::app::Flags flags(args,
-                           {"model", "image", "image-dir", "image-list", "video", "fx", "fy", "cx", "cy", "camera-info",
-                            "prompt", "keypoints", "json", "overlay", "overlay-dir", "overlay-video", "extrinsics",
-                            "task", "threads", "crop", "box", "max-tokens", "repetition-penalty", "min-pixels",
-                            "max-pixels", "bin-decoding", "kv-cache", "every", "max-frames", "smooth", "smooth-reset",
-                            "min-confidence"},
-                           {"any-order", "unconstrained", "no-jump-forward", "stream", "verbose", "help"},
-                           {"prompt", "keypoints", "task"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr, "%s", kUsage);
-    return flags.has("help") ? 0 : 2;
-  }
+TAIHRI_COMMAND(run, kUser, "image + intrinsics + instruction -> metric 3D keypoints (JSON, overlay)", kRunSpec) {
   if (flags.has("stream")) return run_stream_mode(flags);
   int sources = flags.has("image") + flags.has("image-dir") + flags.has("image-list") + flags.has("video");
   if (sources != 1) throw Error("give exactly one of --image, --image-dir, --image-list, --video");
@@ -337,6 +362,7 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
   c.options = options_from_flags(flags);
   if (auto e = flags.get("extrinsics")) c.extrinsics = taihri::load_extrinsics(*e);
   c.indent = batch ? -1 : 2;
+  c.full_precision = flags.has("full-precision");
   if (flags.has("min-confidence")) {
     c.min_confidence = flags.get_double("min-confidence", 0);
     if (!(*c.min_confidence >= 0 && *c.min_confidence <= 1)) throw Error("--min-confidence must be between 0 and 1");
@@ -360,20 +386,28 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     }
   }
 
-  std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
-  c.session = session.get();
-  std::string json_path = flags.get_or("json", "");
-  if (!json_path.empty()) {
+  // A single image (standard input's too) is read, and the output opened, before the model loads,
+  // so that a wrong path costs no model load.
+  std::optional<taihri::RgbImage> single_image;
+  if (!video && !batch) single_image = taihri::app::load_image_file(jobs[0].image);
+  const std::string json_path = flags.get_or("json", "-");
+  if (json_path != "-") {
+    for (const auto& job : jobs) {
+      std::error_code ec;
+      if (fs::equivalent(json_path, job.image, ec)) throw Error("--json '" + json_path + "' is an input image; it would be overwritten");
+    }
     c.out = std::fopen(json_path.c_str(), "w");
     if (!c.out) throw Error("cannot write --json '" + json_path + "'");
   }
+  std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
+  c.session = session.get();
   int failures = 0;
   if (video) {
     failures = run_video(flags, c);
   } else if (!batch) {
-    const std::vector<taihri::Result> results = run_image(c, jobs[0]);
+    const std::vector<taihri::Result> results = run_image(c, jobs[0], *single_image);
     if (const auto overlay = flags.get("overlay")) {
-      cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[0].image));
+      cv::Mat bgr = taihri::to_bgr_mat(*single_image);
       for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
       write_overlay(*overlay, bgr);
     }
@@ -383,9 +417,10 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     taihri::app::ProgressBar bar("images");
     for (size_t i = 0; i < jobs.size(); ++i) {
       try {
-        const std::vector<taihri::Result> results = run_image(c, jobs[i]);
+        const taihri::RgbImage image = taihri::app::load_image_file(jobs[i].image);
+        const std::vector<taihri::Result> results = run_image(c, jobs[i], image);
         if (!overlay_dir.empty()) {
-          cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[i].image));
+          cv::Mat bgr = taihri::to_bgr_mat(image);
           for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
           write_overlay((fs::path(overlay_dir) / (fs::path(jobs[i].image).stem().string() + ".png")).string(), bgr);
         }

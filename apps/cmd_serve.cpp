@@ -19,39 +19,39 @@ namespace {
 
 using taihri::Error;
 
-constexpr const char* kUsage =
-    "usage: taihri serve --model M [--host 127.0.0.1] [--port 8080] [--parallel N] [--queue Q]\n"
-    "                    [--threads T] [--timeout-ms MS] [--max-body-mb MB] [--api-key KEY]\n"
-    "                    [--kv-cache f32|f16] [--verbose]\n"
-    "  POST /v1/keypoints  multipart/form-data (parts 'image' and 'request') or application/json\n"
-    "                      (with image_base64) -> the JSON `taihri run --json` writes, plus id\n"
+const taihri::app::CommandSpec kServeSpec{
+    "--model M [--host 127.0.0.1] [--port 8080] [--parallel N] [--queue Q] [--threads T]\n"
+    "    [--timeout-ms MS] [--max-body-mb MB] [--api-key KEY] [--kv-cache f32|f16] [--verbose]",
+    {
+        {"model", "FILE", "the .taihri model file", false, 'm'},
+        {"host", "ADDR", "address to bind (default 127.0.0.1); any non-loopback address needs --api-key"},
+        {"port", "N", "TCP port (default 8080; 0: any free port). Ready when standard error says\n"
+                      "'listening on http://HOST:PORT'"},
+        {"parallel", "N", "sessions running requests at once, sharing the mapped model (default 1)"},
+        {"queue", "N", "requests that may wait for a session; beyond it: 503 with Retry-After (default 8)"},
+        {"threads", "N", "kernel threads per session (default 0: the physical cores shared out among them)", false, 't'},
+        {"timeout-ms", "MS",
+         "a request must arrive and start running within MS milliseconds of its connection being\n"
+         "accepted: a slower upload is cut, a longer wait answered 504 (default 30000)"},
+        {"max-body-mb", "MB", "largest request body, in MiB; larger: 413 (default 20)"},
+        {"api-key", "KEY", "every endpoint but /health then needs 'Authorization: Bearer KEY'"},
+        {"kv-cache", "f32|f16", "the text decoder's key/value cache type (default f32; f16 halves its memory)"},
+        {"verbose", "", "print the model, kernel and grammar summary on standard error when it loads"},
+    },
+    {},
+    0,
+    "endpoints:\n"
+    "  POST /v1/keypoints  multipart/form-data (parts 'image' and 'request') or application/json (with\n"
+    "                      image_base64) -> the JSON `taihri run --json` writes, plus id\n"
     "  GET  /health        status, queue depth, uptime (never needs the key)\n"
     "  GET  /v1/model      the model summary of `taihri inspect`, as JSON\n"
     "  GET  /metrics       Prometheus text: requests by status, latency per stage, queue, tokens\n"
-    "  GET  /             a debug page: choose an image, give intrinsics and a prompt, see the answer\n"
-    "  --host        address to bind (default 127.0.0.1); any non-loopback address needs --api-key\n"
-    "  --port        TCP port (default 8080; 0: any free port). Ready when stderr says\n"
-    "                'listening on http://HOST:PORT'\n"
-    "  --parallel    sessions running requests at once, sharing the mapped model (default 1)\n"
-    "  --queue       requests that may wait for a session; beyond it: 503 + Retry-After (default 8)\n"
-    "  --threads     kernel threads per session (default: the physical cores shared out among them)\n"
-    "  --timeout-ms  a request must arrive and start running within this of its connection being\n"
-    "                accepted: a slower upload is cut, a longer wait answered 504 (default 30000)\n"
-    "  --max-body-mb largest request body, in MiB; larger: 413 (default 20)\n"
-    "  --api-key     every endpoint but /health needs 'Authorization: Bearer KEY'\n"
-    "  SIGTERM or SIGINT: stop accepting, answer every accepted request, exit 0.\n";
+    "  GET  /              a debug page: choose an image, give intrinsics and a prompt, see the answer\n"
+    "SIGTERM or SIGINT: stop accepting, answer every accepted request, exit 0. docs/serving.md has the API.\n"};
 
 }  // namespace
 
-TAIHRI_COMMAND(serve, "HTTP/JSON service: the model stays loaded and answers keypoint requests") {
-  taihri::app::Flags flags(args,
-                           {"model", "host", "port", "parallel", "queue", "threads", "timeout-ms", "max-body-mb",
-                            "api-key", "kv-cache"},
-                           {"verbose", "help"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr, "%s", kUsage);
-    return flags.has("help") ? 0 : 2;
-  }
+TAIHRI_COMMAND(serve, kUser, "HTTP/JSON service: the model stays loaded and answers keypoint requests", kServeSpec) {
   taihri::app::ServerOptions options;
   options.model_path = flags.require("model");
   options.host = flags.get_or("host", options.host);

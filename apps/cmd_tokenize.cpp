@@ -53,17 +53,21 @@ json handle_line(const taihri::tok::Tokenizer& tokenizer, const std::string& lin
   return {{"text", tokenizer.decode(ids, skip_special)}};
 }
 
+const taihri::app::CommandSpec kTokenizeSpec{
+    "--tokenizer <tokenizer.json|model.taihri> [--decode [--skip-special-tokens]]",
+    {
+        {"tokenizer", "FILE", "a tokenizer.json, or a .taihri model file (its embedded tokenizer)"},
+        {"decode", "", "read {\"ids\": [...]} lines and write {\"text\": \"...\"} instead"},
+        {"skip-special-tokens", "", "with --decode: leave special tokens out of the text"},
+    },
+    {},
+    0,
+    "Reads JSON lines on standard input ({\"text\": \"...\"}, or {\"ids\": [...]} with --decode) and writes one\n"
+    "JSON line each at once ({\"ids\": [...]} or {\"text\": \"...\"}; {\"error\": \"...\"} for a bad line).\n"};
+
 }  // namespace
 
-TAIHRI_COMMAND(tokenize, "JSON lines: {\"text\"} to {\"ids\"}, or {\"ids\"} to {\"text\"} with --decode") {
-  taihri::app::Flags flags(args, {"tokenizer"}, {"decode", "skip-special-tokens", "help"});
-  if (flags.has("help") || !flags.positionals().empty()) {
-    std::fprintf(stderr,
-                 "usage: taihri tokenize --tokenizer <tokenizer.json|model.taihri> [--decode [--skip-special-tokens]]\n"
-                 "  reads JSON lines on stdin: {\"text\": \"...\"} (or {\"ids\": [...]} with --decode)\n"
-                 "  writes one JSON line each: {\"ids\": [...]} (or {\"text\": \"...\"}), {\"error\": \"...\"} if bad\n");
-    return flags.has("help") ? 0 : 2;
-  }
+TAIHRI_COMMAND(tokenize, kDeveloper, "JSON lines: {\"text\"} to {\"ids\"}, or {\"ids\"} to {\"text\"} with --decode", kTokenizeSpec) {
   if (flags.has("skip-special-tokens") && !flags.has("decode")) {
     throw taihri::Error("--skip-special-tokens only applies with --decode");
   }

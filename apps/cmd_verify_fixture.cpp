@@ -5,11 +5,11 @@
 // --tokenizer the fixture's own tokenizer.json is used, else ../../tokenizer/tokenizer.json.
 #include <cstdio>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "apps/image_file.h"
 #include "runtime/image/image.h"
 #include "runtime/fixture/verify_fixture.h"
 #include "taihri/error.h"
@@ -18,30 +18,26 @@
 
 namespace {
 
-taihri::RgbImage load_image(const std::string& path) {
-  const cv::Mat decoded = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (decoded.empty()) throw taihri::Error("cannot read image " + path);
-  return taihri::from_cv_mat(decoded);
-}
+const taihri::app::CommandSpec kVerifyFixtureSpec{
+    "<fixture-dir> [--tokenizer tokenizer.json] [--weights q8|q4|q4_0] [--kv-cache f32|f16]",
+    {
+        {"tokenizer", "FILE",
+         "the tokenizer.json (default: the fixture's own, else ../../tokenizer/tokenizer.json from it)"},
+        {"weights", "TYPE",
+         "convert the fixture's weights to q8, q4 or q4_0 first (default f32: every stage to the\n"
+         "fixture's tolerance)"},
+        {"kv-cache", "f32|f16", "the text decoder's key/value cache type (default f32)"},
+    },
+    {"fixture-dir"},
+    1,
+    "Exits 0 only when every stage is within the fixture's tolerance; with --weights when the last logits'\n"
+    "cosine is >= 0.999 (q8) / 0.99 (q4, q4_0) and, for q8, the prompt's top-1 token matches at >= 98% of\n"
+    "the positions. A developer tool: the fixtures are transformers' golden outputs (../shared/fixtures).\n"};
 
-int run_verify_fixture(const std::vector<std::string>& args);
+}  // namespace
 
-// Registered by hand: TAIHRI_COMMAND names commands after identifiers, which cannot hold '-'.
-const taihri::app::CommandRegistrar registrar(
-    "verify-fixture", "check the forward pass stage by stage against a golden fixture",
-    run_verify_fixture);
-
-int run_verify_fixture(const std::vector<std::string>& args) {
-  taihri::app::Flags flags(args, {"tokenizer", "weights", "kv-cache"}, {"help"});
-  if (flags.has("help") || flags.positionals().size() != 1) {
-    std::fprintf(stderr,
-                 "usage: taihri verify-fixture <fixture-dir> [--tokenizer tokenizer.json]\n"
-                 "                             [--weights q8|q4|q4_0] [--kv-cache f32|f16]\n"
-                 "  exits 0 only when every stage is within the fixture's tolerance; with --weights\n"
-                 "  when the last logits' cosine is >= 0.999 (q8) / 0.99 (q4, q4_0) and, for q8, the\n"
-                 "  prompt's top-1 token matches at >= 98%% of the positions\n");
-    return flags.has("help") ? 0 : 2;
-  }
+TAIHRI_COMMAND(verify_fixture, kDeveloper, "check the forward pass stage by stage against a golden fixture",
+               kVerifyFixtureSpec) {
   const std::string dir = flags.positionals()[0];
   taihri::ConvertOptions convert;
   // f32 by default: bf16 checkpoints upcast exactly.
@@ -54,7 +50,7 @@ int run_verify_fixture(const std::vector<std::string>& args) {
     convert.fallback_tokenizer = shared_tokenizer.string();
   const taihri::ModelFile model = taihri::convert_hf_in_memory(dir, convert);
   taihri::VerifyOptions options;
-  options.load_image = load_image;
+  options.load_image = taihri::app::load_image_file;
   if (const auto kv = flags.get("kv-cache")) options.kv_cache = taihri::parse_kv_cache_type(*kv);
   if (taihri::quantized_scheme(convert.weights)) {
     const bool q8 = convert.weights == taihri::WeightScheme::kQ8;
@@ -81,5 +77,3 @@ int run_verify_fixture(const std::vector<std::string>& args) {
   std::printf("%s: %zu stages\n", ok ? "all PASS" : "FAILED", rows.size());
   return ok ? 0 : 1;
 }
-
-}  // namespace

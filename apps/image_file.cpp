@@ -2,7 +2,9 @@
 
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <vector>
@@ -140,6 +142,15 @@ RgbImage decode_image(std::span<const uint8_t> bytes, const std::string& label) 
 }
 
 RgbImage load_image_file(const std::string& path) {
+  if (path == "-") {
+    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(std::cin)), std::istreambuf_iterator<char>());
+    if (std::cin.bad()) throw Error("the image on standard input cannot be read");
+    return decode_image(bytes, "standard input");
+  }
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    throw Error("image '" + path + "' is a folder (--image-dir takes the images of a folder)");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("image '" + path + "' does not exist or cannot be opened");
   const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

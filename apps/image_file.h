@@ -27,7 +27,8 @@ ImageHeader read_image_header(std::span<const uint8_t> bytes, const std::string&
 // unknown format, a size of zero or over kMaxImagePixels, or bytes OpenCV cannot decode.
 RgbImage decode_image(std::span<const uint8_t> bytes, const std::string& label);
 
-// decode_image of a file's bytes; throws taihri::Error when it does not exist or cannot be read.
+// decode_image of a file's bytes ("-": standard input's); throws taihri::Error when it does not
+// exist, is a folder or cannot be read.
 RgbImage load_image_file(const std::string& path);
 
 }  // namespace taihri::app

@@ -233,7 +233,7 @@ ParsedRequest parse_request(const Json& body, ImageSource images) {
 AnsweredRequest answer_request(Session& session, ParsedRequest& parsed, const RgbImage& image) {
   Request& request = parsed.request;
   request.image = {image.pixels.data(), image.width, image.height, image.stride, ImageLayout::kRgb8};
-  std::vector<std::string> camera_notes;
+  std::vector<Problem> camera_notes;
   if (parsed.camera_info) {
     request.intrinsics = checked("camera_info", [&] {
       return intrinsics_for_image(*parsed.camera_info, image.width, image.height, camera_notes);

@@ -212,6 +212,14 @@ std::vector<RunQuestion> questions_from_flags(const Flags& flags) {
     const auto& other = given[0].first == "task" ? given[1] : given[0];
     RunQuestion q = other.first == "prompt" ? prompt_question(other.second) : keypoints_question(other.second);
     q.task = &find_task(task.second);
+    for (int joint : q.task->joints) {
+      const std::string name(kJointNames[size_t(joint)]);
+      if (other.first == "keypoints" &&
+          std::find(q.question.joints.begin(), q.question.joints.end(), name) == q.question.joints.end()) {
+        throw Error("--task " + task.second + " targets " + name + ", which --keypoints " + other.second +
+                    " does not ask for (--task alone asks for its joints)");
+      }
+    }
     questions.push_back(std::move(q));
     return questions;
   }

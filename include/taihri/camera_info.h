@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "taihri/geometry.h"
+#include "taihri/problem.h"
 
 namespace taihri {
 
@@ -37,10 +38,10 @@ CameraInfo load_camera_info(const std::string& path);
 
 // The intrinsics of an image of width x height taken with this camera: scaled by the ratio of
 // the sizes when the calibrated size differs (fx and cx by the widths' ratio, fy and cy by the
-// heights', as a resize scales pixel coordinates), with a line in `problems` saying so, and a
-// line for non-zero distortion. Throws taihri::Error when the aspect ratios differ by more than
+// heights', as a resize scales pixel coordinates), with an intrinsics_scaled problem saying so,
+// and a distortion_ignored problem for non-zero distortion. Throws taihri::Error when the aspect ratios differ by more than
 // a pixel's rounding.
 Intrinsics intrinsics_for_image(const CameraInfo& camera, int width, int height,
-                                std::vector<std::string>& problems);
+                                std::vector<Problem>& problems);
 
 }  // namespace taihri

@@ -48,12 +48,15 @@ struct InputGeometry {
 
 // TAIHRI's resize (int(W * s_x), int(H * s_y)) and crop (left = (W' - cw) // 2, top =
 // (H' - ch) // 2, cw = min(crop, W'), ch = min(crop, H')). Throws taihri::Error on a
-// non-positive or oversized image, bad intrinsics, a non-positive unified focal, a negative crop,
+// non-positive or oversized image, bad intrinsics, a principal point outside the image, a non-positive unified focal, a negative crop,
 // or a scaled image of zero pixels.
 InputGeometry plan_input_geometry(int width, int height, const Intrinsics& intrinsics,
                                   const GeometryOptions& options);
 
 inline constexpr int kBinCount = 1000;  // bins 0..999
+// A principal point farther than this fraction of the image's side from its centre is reported
+// (principal_point_off_centre); real lenses sit within a few percent.
+inline constexpr double kPrincipalPointOffCentre = 0.25;
 
 // A 2D bin pair (x, y) as original-image pixels: u' = N / 999 * W_in in the model input, then
 // u = (u' + left) / s_x (and likewise v). Throws taihri::Error on a bin outside 0..999.

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "taihri/confidence.h"
+#include "taihri/problem.h"
 
 namespace taihri {
 
@@ -50,9 +51,9 @@ struct ParsedJoint {
 struct ParsedAnswer {
   std::optional<std::array<int, 4>> box_bins;  // x0, y0, x1, y1
   std::vector<ParsedJoint> joints;             // in order of first appearance
-  // One line per thing that was not a well-formed part of the answer (malformed entry, joint in
-  // one section only, unknown name, repeated joint, missing section, stray text).
-  std::vector<std::string> problems;
+  // One per thing that was not a well-formed part of the answer (malformed entry, joint in one
+  // section only, unknown name, repeated joint, missing section, stray text).
+  std::vector<Problem> problems;
 };
 
 // Parses TAIHRI's answer text the way its parser.py does: a joint is `<|name|>` or `<name>`, bins
@@ -88,9 +89,9 @@ struct KeypointResult {
   std::vector<Keypoint2D> keypoints_2d;
   std::vector<Keypoint3D> keypoints_3d;
   std::vector<JointConfidence> confidence;  // the same joints again (include/taihri/confidence.h)
-  // Parser problems, requested joints the answer lacks, and "<joint>: <code>: ..." lines for
-  // at_border, out_of_frame and low_confidence joints (docs/json-schema.md).
-  std::vector<std::string> problems;
+  // Parser problems, requested joints the answer lacks, at_border, out_of_frame and
+  // low_confidence joints, and notes on the camera (docs/json-schema.md, "problems").
+  std::vector<Problem> problems;
 };
 
 }  // namespace taihri

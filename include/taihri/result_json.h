@@ -8,6 +8,7 @@
 
 #include "taihri/geometry.h"
 #include "taihri/keypoints.h"
+#include "taihri/model_identity.h"
 #include "taihri/robot_frame.h"
 
 namespace taihri {
@@ -19,6 +20,9 @@ struct ResultJsonOptions {
   std::vector<std::pair<std::string, double>> timings_ms;  // stage name and milliseconds
   int indent = 2;  // -1: one line, for JSON lines
   int question = -1;  // >= 0: the index of the question among several on one frame
+  // Every digit of the numbers; by default metres are rounded to 0.1 mm, pixels to 0.01 px.
+  bool full_precision = false;
+  std::optional<ModelIdentity> model;  // adds runtime.model; result_to_json(Result) takes the result's
 };
 
 std::string result_to_json(const KeypointResult& result, const InputGeometry& geometry,

@@ -15,6 +15,7 @@
 #include "taihri/geometry.h"
 #include "taihri/keypoints.h"
 #include "taihri/kv_cache.h"
+#include "taihri/model_identity.h"
 
 namespace taihri {
 
@@ -93,6 +94,7 @@ struct Result {
   InputGeometry geometry;    // how the original image became the model input
   Timings timings;
   std::vector<int> requested_joints;
+  ModelIdentity model;       // the model file that answered
 };
 
 // A frame encoded once for several questions: focal unification, crop, preprocessing, the

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cerrno>
 #include <cstring>
 
@@ -106,6 +107,32 @@ uint32_t crc32(std::span<const uint8_t> bytes, uint32_t seed) {
   return ~c;
 }
 
+uint64_t content_hash64(std::span<const uint8_t> bytes) {
+  constexpr uint64_t kOdd = 0x9E3779B97F4A7C15ull;
+  uint64_t lanes[4] = {kOdd, kOdd ^ 0x1F, kOdd ^ 0x2E, kOdd ^ 0x3D};
+  const uint8_t* p = bytes.data();
+  const size_t n = bytes.size();
+  size_t i = 0;
+  for (; i + 32 <= n; i += 32) {
+    for (int l = 0; l < 4; ++l) {
+      uint64_t w;
+      std::memcpy(&w, p + i + 8 * l, 8);
+      lanes[l] = std::rotl((lanes[l] ^ w) * kOdd, 31);
+    }
+  }
+  uint64_t tail = 0;
+  for (size_t k = 0; i + k < n; ++k) tail |= uint64_t(p[i + k]) << (8 * k);
+  uint64_t h = uint64_t(n) * kOdd ^ tail;
+  for (uint64_t lane : lanes) h = std::rotl((h ^ lane) * kOdd, 27);
+  // MurmurHash3's finaliser, so that every input bit reaches every output bit.
+  h ^= h >> 33;
+  h *= 0xFF51AFD7ED558CCDull;
+  h ^= h >> 33;
+  h *= 0xC4CEB9FE1A85EC53ull;
+  h ^= h >> 33;
+  return h;
+}
+
 ModelFile::~ModelFile() = default;
 
 namespace {
@@ -148,6 +175,14 @@ ModelFile ModelFile::open(const std::string& path) {
     int e = errno;
     ::close(fd);
     throw Error("cannot stat model file '" + path + "': " + std::strerror(e));
+  }
+  if (S_ISDIR(st.st_mode)) {
+    ::close(fd);
+    const bool checkpoint = ::access((path + "/config.json").c_str(), F_OK) == 0;
+    throw Error("model file '" + path + "' is a folder" +
+                (checkpoint ? " holding a Hugging Face checkpoint: `taihri convert " + path +
+                                  " model.taihri --weights q4` makes a model file of it"
+                            : ""));
   }
   if (!S_ISREG(st.st_mode)) {
     ::close(fd);

@@ -73,6 +73,7 @@ class ModelFile {
   const TensorInfo& tensor(std::string_view name) const;
   const uint8_t* data(const TensorInfo& info) const { return base_ + info.offset; }
   uint64_t file_size() const { return size_; }
+  std::span<const uint8_t> bytes() const { return {base_, size_t(size_)}; }
   const std::string& path() const { return label_; }
   uint32_t version() const { return version_; }
 
@@ -96,6 +97,10 @@ class ModelFile {
 };
 
 uint32_t crc32(std::span<const uint8_t> bytes, uint32_t seed = 0);
+
+// A 64-bit hash of a whole model file, fast enough for gigabytes at load (four independent
+// multiply-rotate lanes, then a final mix): it tells files apart, it does not detect tampering.
+uint64_t content_hash64(std::span<const uint8_t> bytes);
 
 // Little-endian helpers shared by the reader and the writer.
 namespace le {

@@ -287,14 +287,15 @@ CameraInfo load_camera_info(const std::string& path) {
   return parse_camera_info(json_io::read_text_file(path), path);
 }
 
-Intrinsics intrinsics_for_image(const CameraInfo& camera, int width, int height, std::vector<std::string>& problems) {
+Intrinsics intrinsics_for_image(const CameraInfo& camera, int width, int height, std::vector<Problem>& problems) {
   Intrinsics k = camera.intrinsics;
   if (std::any_of(camera.distortion.begin(), camera.distortion.end(), [](double v) { return v != 0; })) {
     std::string coefficients;
     for (double v : camera.distortion) coefficients += (coefficients.empty() ? "" : ", ") + nlohmann::json(v).dump();
-    problems.push_back(camera.source + " gives non-zero distortion" +
-                       (camera.distortion_model.empty() ? "" : " (" + camera.distortion_model + ")") + " [" +
-                       coefficients + "]; TAIHRI assumes a pinhole camera, so undistort the image for exact 3D");
+    problems.push_back({"distortion_ignored",
+                        camera.source + " gives non-zero distortion" +
+                            (camera.distortion_model.empty() ? "" : " (" + camera.distortion_model + ")") + " [" +
+                            coefficients + "]; TAIHRI assumes a pinhole camera, so undistort the image for exact 3D"});
   }
   if (camera.width <= 0 || camera.height <= 0 || (camera.width == width && camera.height == height)) return k;
   const double sx = double(width) / camera.width, sy = double(height) / camera.height;
@@ -310,9 +311,10 @@ Intrinsics intrinsics_for_image(const CameraInfo& camera, int width, int height,
   k.cy *= sy;
   char scale[64];
   std::snprintf(scale, sizeof scale, "%.4g x %.4g", sx, sy);
-  problems.push_back("intrinsics of " + camera.source + " scaled by " + scale + " from its " +
-                     std::to_string(camera.width) + "x" + std::to_string(camera.height) + " to the image's " +
-                     std::to_string(width) + "x" + std::to_string(height));
+  problems.push_back({"intrinsics_scaled", "intrinsics of " + camera.source + " scaled by " + scale + " from its " +
+                                               std::to_string(camera.width) + "x" + std::to_string(camera.height) +
+                                               " to the image's " + std::to_string(width) + "x" +
+                                               std::to_string(height)});
   return k;
 }
 

@@ -121,9 +121,8 @@ void apply_min_confidence(KeypointResult& result, double min_mass) {
     Keypoint3D& k3 = result.keypoints_3d[i];
     if (!c.has_distributions || c.mass_5 >= min_mass || !(k2.visible || k3.visible)) continue;
     char detail[96];
-    std::snprintf(detail, sizeof detail, ": low_confidence: mass_5 %.3f below %.3f; reported missing", c.mass_5,
-                  min_mass);
-    result.problems.push_back(k2.name + detail);
+    std::snprintf(detail, sizeof detail, ": mass_5 %.3f below %.3f; reported missing", c.mass_5, min_mass);
+    result.problems.push_back({"low_confidence", k2.name + detail, k2.name});
     k2 = Keypoint2D{k2.name};
     k3 = Keypoint3D{k3.name};
   }

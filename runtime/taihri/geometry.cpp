@@ -81,6 +81,12 @@ InputGeometry plan_input_geometry(int width, int height, const Intrinsics& intri
                 " must have sides of 1.." + std::to_string(kMaxImageSide));
   }
   validate_intrinsics(intrinsics);
+  // The one value that gives away intrinsics meant for another resolution (or normalised ones).
+  if (intrinsics.cx < 0 || intrinsics.cx > width || intrinsics.cy < 0 || intrinsics.cy > height) {
+    throw Error("principal point (" + number(intrinsics.cx) + ", " + number(intrinsics.cy) + ") lies outside the " +
+                std::to_string(width) + "x" + std::to_string(height) +
+                " image; are the intrinsics in pixels of this image's resolution?");
+  }
   if (!std::isfinite(options.unified_focal) || options.unified_focal <= 0) {
     throw Error("unified focal " + number(options.unified_focal) + " must be positive");
   }
@@ -160,7 +166,18 @@ KeypointResult decode_answer(const ParsedAnswer& answer, std::string raw_text,
   validate_volume(volume);
   KeypointResult result;
   result.raw_text = std::move(raw_text);
-  result.problems = answer.problems;
+  const Intrinsics& k = geometry.intrinsics;
+  const double off_x = std::abs(k.cx - geometry.original_width / 2.0) / geometry.original_width;
+  const double off_y = std::abs(k.cy - geometry.original_height / 2.0) / geometry.original_height;
+  if (off_x > kPrincipalPointOffCentre || off_y > kPrincipalPointOffCentre) {
+    result.problems.push_back({"principal_point_off_centre",
+                               "principal point (" + number(k.cx) + ", " + number(k.cy) + ") is more than " +
+                                   std::to_string(int(kPrincipalPointOffCentre * 100)) + "% of the " +
+                                   std::to_string(geometry.original_width) + "x" +
+                                   std::to_string(geometry.original_height) +
+                                   " image from its centre; check that the intrinsics are this camera's"});
+  }
+  result.problems.insert(result.problems.end(), answer.problems.begin(), answer.problems.end());
   if (answer.box_bins) {
     const auto& b = *answer.box_bins;
     const auto p0 = bins_to_pixel({b[0], b[1]}, geometry);
@@ -184,7 +201,7 @@ KeypointResult decode_answer(const ParsedAnswer& answer, std::string raw_text,
     JointConfidence c;
     auto it = by_joint.find(j);
     if (it == by_joint.end()) {
-      result.problems.push_back(name + " was requested but is not in the answer");
+      result.problems.push_back({"missing_joint", name + " was requested but is not in the answer", name});
     } else {
       if (it->second->bins_2d) {
         const auto p = bins_to_pixel(*it->second->bins_2d, geometry);
@@ -196,12 +213,14 @@ KeypointResult decode_answer(const ParsedAnswer& answer, std::string raw_text,
       }
       c = joint_flags(*it->second, k2, k3, geometry);
       if (c.at_border) {
-        result.problems.push_back(name + ": at_border: a written bin is 0 or 999; the joint may lie beyond the " +
-                                  "image or the volume");
+        result.problems.push_back(
+            {"at_border", name + ": a written bin is 0 or 999; the joint may lie beyond the image or the volume", name});
       }
       if ((k2.visible || k3.visible) && !c.in_frame) {
-        result.problems.push_back(name + ": out_of_frame: not inside the " + std::to_string(geometry.original_width) +
-                                  "x" + std::to_string(geometry.original_height) + " image");
+        result.problems.push_back({"out_of_frame",
+                                   name + ": not inside the " + std::to_string(geometry.original_width) + "x" +
+                                       std::to_string(geometry.original_height) + " image",
+                                   name});
       }
     }
     result.keypoints_2d.push_back(std::move(k2));

@@ -15,8 +15,9 @@ namespace taihri::json_io {
 
 // The whole file; throws taihri::Error when it cannot be opened or read.
 std::string read_text_file(const std::string& path);
-// Throws taihri::Error "<source>: <parser message>" on malformed JSON.
-nlohmann::json parse(std::string_view text, std::string_view source);
+// Throws taihri::Error "<source>:<line>:<column>: malformed JSON (<what is wrong>); expected
+// <expected>" on malformed JSON.
+nlohmann::json parse(std::string_view text, std::string_view source, std::string_view expected = "");
 // An array of N finite numbers ([u, v] or [x, y, z]); throws taihri::Error naming `what`
 // otherwise.
 template <size_t N>

@@ -191,17 +191,17 @@ class AnswerParser {
       } else if (l.kind == LexKind::kMarker && (l.text == "im_end" || l.text == "endoftext")) {
         continue;
       } else {
-        answer_.problems.push_back("unexpected " + quote(l.text) + " outside the sections");
+        answer_.problems.push_back({"unexpected_text", "unexpected " + quote(l.text) + " outside the sections"});
       }
     }
-    if (!saw_2d) answer_.problems.push_back("no 2D section (<|kpt2d_start|>)");
-    if (!saw_3d) answer_.problems.push_back("no 3D section (<|kpt3d_start|>)");
+    if (!saw_2d) answer_.problems.push_back({"missing_section", "no 2D section (<|kpt2d_start|>)"});
+    if (!saw_3d) answer_.problems.push_back({"missing_section", "no 3D section (<|kpt3d_start|>)"});
     for (const ParsedJoint& j : answer_.joints) {
       const std::string name(kJointNames[static_cast<size_t>(j.joint)]);
       if (in_section_[0].count(j.joint) && !in_section_[1].count(j.joint) && saw_3d) {
-        answer_.problems.push_back(name + " is in the 2D section only");
+        answer_.problems.push_back({"one_section_only", name + " is in the 2D section only", name});
       } else if (in_section_[1].count(j.joint) && !in_section_[0].count(j.joint) && saw_2d) {
-        answer_.problems.push_back(name + " is in the 3D section only");
+        answer_.problems.push_back({"one_section_only", name + " is in the 3D section only", name});
       }
     }
     return std::move(answer_);
@@ -228,12 +228,12 @@ class AnswerParser {
     bool in_range = true;
     for (int b : bins) in_range = in_range && b != kBinOverflow;
     if (malformed || bins.size() != 4 || !in_range) {
-      answer_.problems.push_back("malformed box (" + std::to_string(bins.size()) +
-                                 " bins); box ignored");
+      answer_.problems.push_back(
+          {"malformed_box", "malformed box (" + std::to_string(bins.size()) + " bins); box ignored"});
       return;
     }
     if (answer_.box_bins) {
-      answer_.problems.push_back("second box ignored");
+      answer_.problems.push_back({"second_box", "second box ignored"});
       return;
     }
     answer_.box_bins = std::array<int, 4>{bins[0], bins[1], bins[2], bins[3]};
@@ -268,29 +268,29 @@ class AnswerParser {
           break;
         case LexKind::kUnknownTag:
           finish(entry, dims);
-          answer_.problems.push_back("unknown joint " + quote(l.text) + " in the " + label +
-                                     " section");
+          answer_.problems.push_back(
+              {"unknown_joint", "unknown joint " + quote(l.text) + " in the " + label + " section"});
           entry = Entry{std::nullopt, l.text, {}, false};
           break;
         case LexKind::kBin:
           if (entry) {
             entry->bins.push_back(l.value);
           } else {
-            answer_.problems.push_back("bin " + quote(l.text) + " before any joint in the " +
-                                       label + " section");
+            answer_.problems.push_back(
+                {"bin_without_joint", "bin " + quote(l.text) + " before any joint in the " + label + " section"});
           }
           break;
         case LexKind::kComma:
           break;
         default:
           if (entry) entry->malformed = true;
-          answer_.problems.push_back("unexpected " + quote(l.text) + " in the " + label +
-                                     " section");
+          answer_.problems.push_back(
+              {"unexpected_text", "unexpected " + quote(l.text) + " in the " + label + " section"});
           break;
       }
     }
     finish(entry, dims);
-    if (!closed) answer_.problems.push_back(label + " section not closed");
+    if (!closed) answer_.problems.push_back({"section_not_closed", label + " section not closed"});
   }
 
   void finish(std::optional<Entry>& entry, int dims) {
@@ -302,18 +302,18 @@ class AnswerParser {
     const std::string name(kJointNames[static_cast<size_t>(joint)]);
     const std::string label = dims == 2 ? "2D" : "3D";
     if (!in_section_[dims - 2].insert(joint).second) {
-      answer_.problems.push_back(name + " repeated in the " + label + " section; first kept");
+      answer_.problems.push_back({"repeated_joint", name + " repeated in the " + label + " section; first kept", name});
       return;
     }
     ParsedJoint& parsed = joint_slot(joint);
     bool in_range = true;
     for (int b : e.bins) in_range = in_range && b != kBinOverflow;
     if (e.malformed || static_cast<int>(e.bins.size()) != dims || !in_range) {
-      answer_.problems.push_back(
-          name + ": malformed " + label + " entry (" + std::to_string(e.bins.size()) + " of " +
-          std::to_string(dims) + " bins" +
-          (in_range ? "" : ", one above 999") + (e.malformed ? ", stray text" : "") +
-          "); not visible");
+      answer_.problems.push_back({"malformed_entry",
+                                  name + ": malformed " + label + " entry (" + std::to_string(e.bins.size()) + " of " +
+                                      std::to_string(dims) + " bins" + (in_range ? "" : ", one above 999") +
+                                      (e.malformed ? ", stray text" : "") + "); not visible",
+                                  name});
       return;
     }
     if (dims == 2) parsed.bins_2d = std::array<int, 2>{e.bins[0], e.bins[1]};

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -79,6 +80,7 @@ struct Session::Impl {
   std::unique_ptr<kernels::ThreadPool> pool;
   std::mutex mutex;
   double load_ms = 0;
+  ModelIdentity model;
   uint64_t frames_encoded = 0;
   uint64_t cached_frame = 0;  // the serial of the frame whose prefix the decoder's cache holds
 
@@ -111,6 +113,9 @@ std::unique_ptr<Session> Session::open(const std::string& model_path, const Sess
   impl->pool = std::make_unique<kernels::ThreadPool>(options.threads);
   impl->vision->set_thread_pool(impl->pool.get());
   impl->text->set_thread_pool(impl->pool.get());
+  char hash[17];
+  std::snprintf(hash, sizeof hash, "%016llx", (unsigned long long)content_hash64(impl->file.bytes()));
+  impl->model = ModelIdentity{std::filesystem::path(model_path).filename().string(), hash};
   impl->load_ms = ms_since(start);
   std::unique_ptr<Session> session(new Session(std::move(impl)));
   if (options.verbose) std::fprintf(stderr, "%s", session->describe().c_str());
@@ -263,6 +268,7 @@ Result Session::Impl::ask(EncodedFrame::State& frame, const Question& question) 
     if (auto listed = joints_from_prompt(question.instruction)) joints = *listed;
   }
   result.requested_joints = joints;
+  result.model = model;
 
   const tok::ChatPrompt prompt = tok::build_chat_prompt(*tokenizer, chat(frame.features.tokens, prompt_text));
   std::vector<int64_t> ids(prompt.ids.begin(), prompt.ids.end());
