@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "apps/command.h"
 #include "apps/flags.h"
@@ -36,6 +37,34 @@ taihri::RewardOptions reward_options(const taihri::app::Flags& flags, const std:
   return o;
 }
 
+// A report over no pair at all would be all nulls with exit 0, so that is an error; pairs made
+// by file name alone, and names left unpaired because they are ambiguous, are said once each.
+void report_pairing(const taihri::EvalReport& report, const std::vector<taihri::GroundTruthSample>& ground_truth,
+                    const std::vector<taihri::PredictionSample>& predictions) {
+  if (report.samples + report.failed_images == 0) {
+    std::string message = "no prediction pairs with a ground-truth image, by path or by file name";
+    if (!ground_truth.empty() && !predictions.empty()) {
+      message += " (ground truth '" + ground_truth.front().image + "', prediction '" + predictions.front().image +
+                 "'; relative paths are taken from the current folder)";
+    }
+    throw taihri::Error(message);
+  }
+  if (report.matched_by_file_name > 0) {
+    std::fprintf(stderr,
+                 "taihri eval: %lld image(s) paired by file name alone: their paths differ between --pred and "
+                 "--gt (relative paths are taken from the current folder)\n",
+                 static_cast<long long>(report.matched_by_file_name));
+  }
+  if (!report.ambiguous_file_names.empty()) {
+    std::string names;
+    for (const std::string& name : report.ambiguous_file_names) names += (names.empty() ? "" : ", ") + name;
+    std::fprintf(stderr,
+                 "taihri eval: %zu file name(s) left unpaired: several images have them and their paths differ "
+                 "between --pred and --gt: %s\n",
+                 report.ambiguous_file_names.size(), names.c_str());
+  }
+}
+
 }  // namespace
 
 TAIHRI_COMMAND(eval, "G-MPJPE, PCK and RFT reward of predictions against ground truth") {
@@ -59,6 +88,7 @@ TAIHRI_COMMAND(eval, "G-MPJPE, PCK and RFT reward of predictions against ground 
   const auto predictions = taihri::read_predictions_jsonl(flags.require("pred"));
   const auto ground_truth = taihri::read_ground_truth_jsonl(flags.require("gt"));
   const taihri::EvalReport report = taihri::evaluate(ground_truth, predictions, options);
+  report_pairing(report, ground_truth, predictions);
   const std::string json = taihri::eval_report_json(report, options) + "\n";
   if (auto out_path = flags.get("json")) {
     std::ofstream out(*out_path, std::ios::binary);

@@ -60,12 +60,16 @@ struct PredictionSample {
   std::map<int, std::optional<Point3>> joints_3d;
   std::map<int, std::optional<Point2>> joints_2d;
   std::map<int, PredictedConfidence> confidence;  // joints with a non-null "confidence" entry
+  // An error line of a batch ({"image", "error"}): the run failed on this image and predicted
+  // nothing.
+  std::optional<std::string> error;
 };
 
 // One JSON object per non-blank line: {"image": ..., "joints_3d": {name: [x, y, z]},
 // "joints_2d": {name: [u, v]}} (joints_2d optional). Throws taihri::Error naming the line.
 std::vector<GroundTruthSample> read_ground_truth_jsonl(const std::string& path);
-// Result JSON lines (docs/json-schema.md) of `taihri run` or `taihri parse`, each with "image".
+// Result JSON lines (docs/json-schema.md) of `taihri run` or `taihri parse`, each with "image",
+// and the error lines a batch writes for an image that failed.
 std::vector<PredictionSample> read_predictions_jsonl(const std::string& path);
 
 struct EvalOptions {
@@ -100,8 +104,13 @@ struct SetMetrics {
 
 struct EvalReport {
   int64_t samples = 0;                    // ground-truth samples with a prediction
+  int64_t failed_images = 0;              // ground-truth samples whose prediction is an error line
   int64_t images_without_prediction = 0;  // ground truth never predicted (all joints missing)
-  int64_t predictions_without_ground_truth = 0;
+  int64_t predictions_without_ground_truth = 0;  // results and error lines
+  int64_t matched_by_file_name = 0;  // of samples and failed_images, paired by file name alone
+  // File names of unpaired ground truth that a prediction also has, left unpaired because more
+  // than one image on one side has that name.
+  std::vector<std::string> ambiguous_file_names;
   int64_t joints_without_ground_truth = 0;  // predicted joints the ground truth lacks (skipped)
   SetMetrics overall;
   std::vector<SetMetrics> sets;  // body_part_sets() order
@@ -115,7 +124,10 @@ struct EvalReport {
 // fewer than two pairs, or one side is constant.
 double spearman(std::span<const double> a, std::span<const double> b);
 
-// Pairs samples by image. Throws taihri::Error on a repeated image on either side or bad options.
+// Pairs samples by image: by the resolved path first (relative paths are taken from the current
+// folder, where `taihri run` wrote them; symbolic links and "./" do not matter), then a ground
+// truth left unpaired by its file name, when exactly one image on each side has that name.
+// Throws taihri::Error on an image repeated on either side (after resolving) or bad options.
 EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
                     std::span<const PredictionSample> predictions, const EvalOptions& options);
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <set>
 #include <sstream>
@@ -228,6 +229,12 @@ std::vector<PredictionSample> read_predictions_jsonl(const std::string& path) {
   for_each_json_line(path, [&](const std::string& where, const nlohmann::json& doc) {
     PredictionSample s;
     s.image = doc["image"].get<std::string>();
+    if (doc.contains("error")) {
+      if (!doc["error"].is_string()) throw Error(where + ": \"error\" is not a string");
+      s.error = doc["error"].get<std::string>();
+      samples.push_back(std::move(s));
+      return;
+    }
     if (!doc.contains("keypoints_3d") || !doc["keypoints_3d"].is_object()) {
       throw Error(where + ": no \"keypoints_3d\" object (is this a taihri result?)");
     }
@@ -251,6 +258,78 @@ std::vector<PredictionSample> read_predictions_jsonl(const std::string& path) {
   return samples;
 }
 
+namespace {
+
+// The path an image string names, from the current folder; as written when the file system
+// cannot say (a name too long, say), so pairing never fails on a path alone.
+std::string resolved_path(const std::string& image) {
+  std::error_code error;
+  const std::filesystem::path absolute = std::filesystem::absolute(image, error);
+  if (error) return std::filesystem::path(image).lexically_normal().string();
+  const std::filesystem::path canonical = std::filesystem::weakly_canonical(absolute, error);
+  return (error ? absolute.lexically_normal() : canonical).string();
+}
+
+// For each ground truth, its prediction or nullptr; counts the pairs made by file name, the
+// names too ambiguous to pair and the predictions left over in `report`.
+std::vector<const PredictionSample*> pair_by_image(std::span<const GroundTruthSample> ground_truth,
+                                                   std::span<const PredictionSample> predictions,
+                                                   EvalReport& report) {
+  std::map<std::string, size_t> by_path;
+  std::map<std::string, std::vector<size_t>> pred_by_name;
+  for (size_t p = 0; p < predictions.size(); ++p) {
+    const std::string& image = predictions[p].image;
+    const auto [at, added] = by_path.emplace(resolved_path(image), p);
+    if (!added) {
+      const std::string& other = predictions[at->second].image;
+      throw Error("image '" + image + "' is predicted twice" +
+                  (other == image ? "" : " (as '" + other + "' too)"));
+    }
+    pred_by_name[std::filesystem::path(image).filename().string()].push_back(p);
+  }
+  std::map<std::string, size_t> gt_by_path;
+  std::map<std::string, size_t> gt_name_count;
+  std::vector<const PredictionSample*> paired(ground_truth.size(), nullptr);
+  std::vector<bool> used(predictions.size(), false);
+  for (size_t g = 0; g < ground_truth.size(); ++g) {
+    const std::string& image = ground_truth[g].image;
+    const std::string path = resolved_path(image);
+    const auto [at, added] = gt_by_path.emplace(path, g);
+    if (!added) {
+      const std::string& other = ground_truth[at->second].image;
+      throw Error("image '" + image + "' has two ground-truth lines" +
+                  (other == image ? "" : " (as '" + other + "' too)"));
+    }
+    ++gt_name_count[std::filesystem::path(image).filename().string()];
+    if (auto p = by_path.find(path); p != by_path.end()) {
+      paired[g] = &predictions[p->second];
+      used[p->second] = true;
+    }
+  }
+  std::set<std::string> ambiguous;
+  for (size_t g = 0; g < ground_truth.size(); ++g) {
+    if (paired[g]) continue;
+    const std::string name = std::filesystem::path(ground_truth[g].image).filename().string();
+    const auto named = pred_by_name.find(name);
+    if (name.empty() || named == pred_by_name.end()) continue;
+    const std::vector<size_t>& candidates = named->second;
+    if (std::all_of(candidates.begin(), candidates.end(), [&](size_t p) { return used[p]; })) continue;
+    // A name held by several images on either side says folders tell them apart here.
+    if (gt_name_count[name] == 1 && candidates.size() == 1) {
+      paired[g] = &predictions[candidates.front()];
+      used[candidates.front()] = true;
+      ++report.matched_by_file_name;
+    } else {
+      ambiguous.insert(name);
+    }
+  }
+  report.ambiguous_file_names.assign(ambiguous.begin(), ambiguous.end());
+  report.predictions_without_ground_truth = std::count(used.begin(), used.end(), false);
+  return paired;
+}
+
+}  // namespace
+
 EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
                     std::span<const PredictionSample> predictions, const EvalOptions& options) {
   validate_reward_options(options.reward_3d);
@@ -258,31 +337,28 @@ EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
   if (!std::isfinite(options.pck_mm) || options.pck_mm <= 0) {
     throw Error("the PCK threshold must be a positive number of millimetres");
   }
-  std::map<std::string, const PredictionSample*> by_image;
-  for (const PredictionSample& p : predictions) {
-    if (!by_image.emplace(p.image, &p).second) {
-      throw Error("image '" + p.image + "' is predicted twice");
-    }
-  }
-  std::set<std::string> gt_images;
-  const std::vector<JointSet>& sets = body_part_sets();
   EvalReport report;
+  const std::vector<const PredictionSample*> paired = pair_by_image(ground_truth, predictions, report);
+  const std::vector<JointSet>& sets = body_part_sets();
   Accumulator overall;
   std::vector<Accumulator> per_set(sets.size());
   double reward_3d_sum = 0, reward_2d_sum = 0, error_2d_sum = 0;
   int64_t pairs_2d = 0;
-  for (const GroundTruthSample& gt : ground_truth) {
-    if (!gt_images.insert(gt.image).second) {
-      throw Error("image '" + gt.image + "' has two ground-truth lines");
+  for (size_t i = 0; i < ground_truth.size(); ++i) {
+    const GroundTruthSample& gt = ground_truth[i];
+    const PredictionSample* pred = paired[i];
+    if (pred && pred->error) {
+      ++report.failed_images;
+      pred = nullptr;
+    } else if (pred) {
+      ++report.samples;
+    } else {
+      ++report.images_without_prediction;
     }
-    auto found = by_image.find(gt.image);
-    const PredictionSample* pred = found == by_image.end() ? nullptr : found->second;
     std::vector<int> joints = options.joints;
     if (joints.empty() && pred) {
       for (const auto& [joint, value] : pred->joints_3d) joints.push_back(joint);
     }
-    if (pred) ++report.samples;
-    else ++report.images_without_prediction;
     std::vector<double> errors_3d, errors_2d;
     for (int joint : joints) {
       auto g = gt.joints_3d.find(joint);
@@ -333,9 +409,6 @@ EvalReport evaluate(std::span<const GroundTruthSample> ground_truth,
       reward_2d_sum += rft_reward(errors_2d, options.reward_2d);
     }
   }
-  for (const PredictionSample& p : predictions) {
-    if (!gt_images.count(p.image)) ++report.predictions_without_ground_truth;
-  }
   overall.metrics.name = "all";
   report.overall = overall.finish();
   for (size_t s = 0; s < sets.size(); ++s) {
@@ -380,6 +453,8 @@ nlohmann::ordered_json reward_json(const RewardOptions& o) {
 std::string eval_report_json(const EvalReport& r, const EvalOptions& options) {
   nlohmann::ordered_json out;
   out["samples"] = r.samples;
+  out["failed_images"] = r.failed_images;
+  out["matched_by_file_name"] = r.matched_by_file_name;
   out["images_without_prediction"] = r.images_without_prediction;
   out["predictions_without_ground_truth"] = r.predictions_without_ground_truth;
   out["joints_without_ground_truth"] = r.joints_without_ground_truth;

@@ -188,6 +188,56 @@ TEST(EvalCli, ReportsMetricsAndRefusesBadFiles) {
   EXPECT_EQ(run_cli("eval --pred " + pred).code, 1);
 }
 
+TEST(EvalCli, PairsByResolvedPathThenFileNameAndRefusesNoPairAtAll) {
+  const std::string gt = write_file(
+      "cli_pair_gt.jsonl", "{\"image\": \"images/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                           "{\"image\": \"images/g.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  // As `taihri run` writes them from the same folder with "./", from another folder, and an error
+  // line of a batch.
+  const std::string pred = write_file(
+      "cli_pair_pred.jsonl", "{\"image\": \"./images/f.png\", \"keypoints_3d\": {\"right_wrist\": [0.03, 0.04, 2]}}\n"
+                             "{\"image\": \"../robot/images/g.png\", \"error\": \"cannot read image\"}\n");
+  const CliRun r = run_cli("eval --pred " + pred + " --gt " + gt);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["samples"], 1);
+  EXPECT_EQ(j["failed_images"], 1);
+  EXPECT_EQ(j["matched_by_file_name"], 1);
+  EXPECT_EQ(j["images_without_prediction"], 0);
+  EXPECT_NEAR(j["overall"]["mpjpe_mm"].get<double>(), 50.0, 1e-9);
+  EXPECT_NE(r.err.find("1 image(s) paired by file name alone"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+
+  // Two ground truths named f.png: the prediction of that name is not guessed at, and with no
+  // pair left the report would be empty, which is an error.
+  const std::string twins = write_file(
+      "cli_pair_twins.jsonl", "{\"image\": \"a/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"b/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun ambiguous = run_cli("eval --pred " + pred + " --gt " + twins);
+  EXPECT_EQ(ambiguous.code, 1);
+  EXPECT_NE(ambiguous.err.find("no prediction pairs with a ground-truth image"), std::string::npos) << ambiguous.err;
+  const std::string other = write_file(
+      "cli_pair_other.jsonl", "{\"image\": \"h.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun none = run_cli("eval --pred " + other + " --gt " + gt);
+  EXPECT_EQ(none.code, 1);
+  EXPECT_NE(none.err.find("'images/f.png'"), std::string::npos) << none.err;
+  EXPECT_TRUE(none.out.empty());
+
+  // With one pair left, the ambiguous name is said on stderr.
+  const std::string mixed = write_file(
+      "cli_pair_mixed.jsonl", "{\"image\": \"a/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"b/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"h.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const std::string both = write_file(
+      "cli_pair_both.jsonl", "{\"image\": \"c/f.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                             "{\"image\": \"h.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun partly = run_cli("eval --pred " + both + " --gt " + mixed);
+  ASSERT_EQ(partly.code, 0) << partly.err;
+  EXPECT_EQ(nlohmann::json::parse(partly.out)["samples"], 1);
+  EXPECT_NE(partly.err.find("1 file name(s) left unpaired"), std::string::npos) << partly.err;
+  EXPECT_NE(partly.err.find("f.png"), std::string::npos) << partly.err;
+}
+
 TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
   const std::string mesh = write_file("cli_body.obj", "v 0 0 0\nv 0.3 0 0\nv 0 0.3 0\nf 1 2 3\n");
   const std::string joints = write_file(

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <string>
+#include <vector>
 
 #include "taihri/error.h"
 #include "taihri/evaluation.h"
@@ -181,6 +183,55 @@ TEST(Evaluation, ReadsJsonLines) {
                             "{\"image\": \"b.png\", \"joints_3d\": {\"head\": [0, 0, 1]}}\n";
   EXPECT_THROW(read_ground_truth_jsonl(gt_path), Error);
   EXPECT_THROW(read_ground_truth_jsonl("/nonexistent/gt.jsonl"), Error);
+}
+
+GroundTruthSample truth_at(const std::string& image) { return {image, {{15, Point3{0, 0, 2}}}, {}}; }
+PredictionSample guess_at(const std::string& image) { return {image, {{15, Point3{0, 0.03, 2.04}}}, {}}; }
+
+TEST(Evaluation, PairsByResolvedPathThenByAnUnambiguousFileName) {
+  // "./a/x.png" and "a/b/../x.png" name the file "a/x.png" names; "y.png" differs only in folder;
+  // two ground truths named "z.png" leave the one prediction of that name unpaired.
+  const std::vector<GroundTruthSample> gt = {truth_at("a/x.png"), truth_at("/data/y.png"), truth_at("p/z.png"),
+                                             truth_at("q/z.png"), truth_at("a/w.png")};
+  const std::vector<PredictionSample> pred = {guess_at("./a/b/../x.png"), guess_at("out/y.png"),
+                                              guess_at("r/z.png"), guess_at("./a/w.png")};
+  const EvalReport r = evaluate(gt, pred, {});
+  EXPECT_EQ(r.samples, 3);
+  EXPECT_EQ(r.matched_by_file_name, 1);
+  EXPECT_EQ(r.images_without_prediction, 2);
+  EXPECT_EQ(r.predictions_without_ground_truth, 1);
+  EXPECT_EQ(r.ambiguous_file_names, std::vector<std::string>{"z.png"});
+  EXPECT_NEAR(r.overall.mpjpe_mm, 50.0, 1e-9);
+
+  // Paths that resolve alike are one image, however they are written.
+  EXPECT_THROW(evaluate(gt, std::vector<PredictionSample>{guess_at("a/x.png"), guess_at("./a/x.png")}, {}), Error);
+  EXPECT_THROW(evaluate(std::vector<GroundTruthSample>{truth_at("a/x.png"), truth_at("a//x.png")}, pred, {}), Error);
+}
+
+TEST(Evaluation, ErrorLinesCountAsFailedImages) {
+  const std::string pred_path = ::testing::TempDir() + "eval_pred_errors.jsonl";
+  std::ofstream(pred_path) << "{\"image\": \"a.png\", \"keypoints_3d\": {\"head\": [0, 0.03, 2.04]}}\n"
+                              "{\"id\": 7, \"image\": \"b.png\", \"error\": \"cannot read image 'b.png'\"}\n"
+                              "{\"image\": \"c.png\", \"error\": \"cannot read image 'c.png'\"}\n";
+  const auto pred = read_predictions_jsonl(pred_path);
+  ASSERT_EQ(pred.size(), 3u);
+  EXPECT_FALSE(pred[0].error);
+  EXPECT_EQ(pred[1].error, "cannot read image 'b.png'");
+  const std::vector<GroundTruthSample> gt = {truth_at("a.png"), truth_at("b.png")};
+  EvalOptions options;
+  options.joints = {15};
+  const EvalReport r = evaluate(gt, pred, options);
+  EXPECT_EQ(r.samples, 1);
+  EXPECT_EQ(r.failed_images, 1);
+  EXPECT_EQ(r.images_without_prediction, 0);
+  EXPECT_EQ(r.predictions_without_ground_truth, 1);  // c.png's error line
+  EXPECT_EQ(r.overall.evaluated, 2);
+  EXPECT_EQ(r.overall.missing, 1);  // b.png's head, with --joints
+  const std::string json = eval_report_json(r, options);
+  EXPECT_NE(json.find("\"failed_images\": 1"), std::string::npos) << json;
+
+  std::ofstream(pred_path) << "{\"image\": \"b.png\", \"error\": {\"code\": 1}}\n";
+  EXPECT_THROW(read_predictions_jsonl(pred_path), Error);
 }
 
 // `taihri run --json` writes one image's result as an indented object; eval takes it as it is.
