@@ -14,12 +14,16 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS serve/debug_page.
 taihri_library(taihri_image_file image_file.cpp)
 target_link_libraries(taihri_image_file PUBLIC taihri_image PRIVATE taihri_opencv_imgcodecs)
 
-add_executable(taihri main.cpp flags.cpp camera_source.cpp run_frames.cpp video_frames.cpp progress.cpp overlay.cpp request_json.cpp run_stream.cpp
+# The overlay picture and where it goes, a library of their own for the tests.
+taihri_library(taihri_overlay overlay.cpp)
+target_link_libraries(taihri_overlay PUBLIC taihri_session taihri_opencv_imgproc PRIVATE taihri_opencv_imgcodecs)
+
+add_executable(taihri main.cpp flags.cpp camera_source.cpp run_frames.cpp video_frames.cpp progress.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
                cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
                cmd_verify_fixture.cpp cmd_serve.cpp
                serve/deadline_stream.cpp serve/image_bytes.cpp serve/metrics.cpp serve/server.cpp
                serve/session_pool.cpp ${CMAKE_CURRENT_BINARY_DIR}/debug_page.cpp)
-target_link_libraries(taihri PRIVATE taihri_image_file taihri_session taihri_eval taihri_fixture taihri_weights_tools
+target_link_libraries(taihri PRIVATE taihri_image_file taihri_overlay taihri_session taihri_eval taihri_fixture taihri_weights_tools
                       taihri_roofline taihri_opencv_videoio nlohmann_json::nlohmann_json PkgConfig::CPP_HTTPLIB)
 taihri_warnings(taihri)

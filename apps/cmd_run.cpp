@@ -274,8 +274,8 @@ int run_video(const taihri::app::Flags& flags, const RunContext& c) {
           smoothers[i].apply(k, frame.timestamp_ms);
         }
         std::fprintf(c.out, "%s\n", answer_text(results[i], json, first, last).c_str());
-        if (!overlay_path.empty()) taihri::app::draw_overlay(frame.bgr, k);
       }
+      if (!overlay_path.empty()) taihri::app::draw_overlay(frame.bgr, results, c.extrinsics);
     } catch (const Error& e) {
       first["error"] = e.what();
       std::fprintf(c.out, "%s\n", first.dump().c_str());
@@ -359,6 +359,15 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
       if (job.questions.empty() && c.questions.empty()) throw Error("no question for image '" + job.image + "': " + no_question);
     }
   }
+  // Where the overlays go is checked before the model loads, so a bad path costs no run.
+  std::vector<std::string> overlays;
+  if (video && flags.has("overlay-dir")) throw Error("--overlay-dir takes images; use --overlay-video with --video");
+  if (!video) {
+    std::vector<std::string> images;
+    for (const auto& job : jobs) images.push_back(job.image);
+    overlays = taihri::app::overlay_paths(flags.get_or("overlay", ""), flags.get_or("overlay-dir", ""), images,
+                                          flags.get_or("image-dir", ""));
+  }
 
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
   c.session = session.get();
@@ -372,22 +381,20 @@ TAIHRI_COMMAND(run, "image + intrinsics + instruction -> metric 3D keypoints (JS
     failures = run_video(flags, c);
   } else if (!batch) {
     const std::vector<taihri::Result> results = run_image(c, jobs[0]);
-    if (const auto overlay = flags.get("overlay")) {
+    if (!overlays.empty()) {
       cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[0].image));
-      for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
-      write_overlay(*overlay, bgr);
+      taihri::app::draw_overlay(bgr, results, c.extrinsics);
+      write_overlay(overlays[0], bgr);
     }
   } else {
-    std::string overlay_dir = flags.get_or("overlay-dir", "");
-    if (!overlay_dir.empty()) fs::create_directories(overlay_dir);
     taihri::app::ProgressBar bar("images");
     for (size_t i = 0; i < jobs.size(); ++i) {
       try {
         const std::vector<taihri::Result> results = run_image(c, jobs[i]);
-        if (!overlay_dir.empty()) {
+        if (!overlays.empty()) {
           cv::Mat bgr = taihri::to_bgr_mat(load_image(jobs[i].image));
-          for (const auto& r : results) taihri::app::draw_overlay(bgr, r.keypoints);
-          write_overlay((fs::path(overlay_dir) / (fs::path(jobs[i].image).stem().string() + ".png")).string(), bgr);
+          taihri::app::draw_overlay(bgr, results, c.extrinsics);
+          write_overlay(overlays[i], bgr);
         }
       } catch (const Error& e) {
         // One bad frame must not stop a batch: it gets an error line and the exit code says so.

@@ -50,7 +50,7 @@ foreach(area ${test_areas})
   set(target taihri_${area}_tests)
   add_executable(${target} ${area_sources})
   target_link_libraries(${target} PRIVATE taihri_session taihri_eval taihri_fixture taihri_weights_tools
-                        taihri_image_file GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json Eigen3::Eigen
+                        taihri_image_file taihri_overlay GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json Eigen3::Eigen
                         taihri_opencv_videoio)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${target} PRIVATE

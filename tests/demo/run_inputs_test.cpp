@@ -175,6 +175,82 @@ TEST(RunInputs, MinConfidenceReportsUnsureJointsMissing) {
   EXPECT_NE(run(base + " --min-confidence 1.5").code, 0);
 }
 
+// Overlays keep the source's extension in their names, never replace an input, and a path that
+// cannot be written is refused before the model runs (no JSON is printed).
+TEST(RunInputs, OverlaysNeverReplaceInputsAndAreCheckedFirst) {
+  const Frame f = demo_frame(0);
+  const fs::path frames = scratch("overlay_frames");
+  fs::remove_all(frames);
+  fs::create_directories(frames);
+  fs::copy_file(f.path, frames / "a.png");
+  ASSERT_TRUE(cv::imwrite((frames / "a.jpg").string(), cv::imread(f.path)));
+  const std::string png = slurp(frames / "a.png"), jpg = slurp(frames / "a.jpg");
+  const std::string ask = camera_flags(f) + " --keypoints right_wrist,left_wrist";
+
+  const CliRun same = run("--image " + (frames / "a.png").string() + ask + " --overlay " + (frames / "a.png").string());
+  EXPECT_EQ(same.code, 1);
+  EXPECT_NE(same.err.find("would replace the input image"), std::string::npos) << same.err;
+  EXPECT_TRUE(same.out.empty()) << same.out;
+  const CliRun into_inputs = run("--image-dir " + frames.string() + ask + " --overlay-dir " + frames.string());
+  EXPECT_EQ(into_inputs.code, 1);
+  EXPECT_NE(into_inputs.err.find("is the --image-dir folder"), std::string::npos) << into_inputs.err;
+  EXPECT_TRUE(into_inputs.out.empty()) << into_inputs.out;
+  EXPECT_EQ(slurp(frames / "a.png"), png);
+  EXPECT_EQ(slurp(frames / "a.jpg"), jpg);
+  EXPECT_EQ(std::distance(fs::directory_iterator(frames), fs::directory_iterator()), 2);
+
+  const fs::path out = scratch("overlay_out");
+  fs::remove_all(out);
+  const CliRun batch = run("--image-dir " + frames.string() + ask + " --overlay-dir " + out.string());
+  ASSERT_EQ(batch.code, 0) << batch.err;
+  EXPECT_EQ(json_lines(batch.out).size(), 2u);
+  for (const char* name : {"a.png.overlay.png", "a.jpg.overlay.png"}) {
+    const cv::Mat overlay = cv::imread((out / name).string());
+    ASSERT_FALSE(overlay.empty()) << name;
+    EXPECT_EQ(overlay.size(), cv::imread(f.path).size()) << name;
+  }
+  // A single image honours --overlay-dir.
+  const fs::path single = scratch("overlay_single");
+  fs::remove_all(single);
+  const CliRun one = run("--image " + (frames / "a.png").string() + ask + " --overlay-dir " + single.string());
+  ASSERT_EQ(one.code, 0) << one.err;
+  EXPECT_TRUE(fs::exists(single / "a.png.overlay.png"));
+
+  for (const std::string& bad : {scratch("missing/overlay.png").string(), scratch("overlay.txt").string()}) {
+    const CliRun r = run("--image " + f.path + ask + " --overlay " + bad);
+    EXPECT_EQ(r.code, 1) << bad;
+    EXPECT_TRUE(r.out.empty()) << bad << ": " << r.out;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+  }
+  const CliRun video = run("--video " + scratch("none.avi").string() + ask + " --overlay-dir " + out.string());
+  EXPECT_EQ(video.code, 1);
+  EXPECT_NE(video.err.find("--overlay-video"), std::string::npos) << video.err;
+}
+
+// The demo's ground truth names its frames from the repository's root; evaluated from another
+// folder, a batch run on them pairs by file name, and a frame that failed counts as failed, not
+// as missing.
+TEST(RunInputs, EvalPairsABatchRunFromAnotherFolder) {
+  const Frame f = demo_frame(0);
+  std::ofstream(scratch("eval_list.txt")) << f.path << "\n" << scratch("missing").string() << "/frame1.png\n";
+  const std::string pred = scratch("eval_pred.jsonl").string();
+  const CliRun batch = run("--image-list " + scratch("eval_list.txt").string() + camera_flags(f) +
+                           " --keypoints right_wrist,left_wrist --json " + pred);
+  EXPECT_EQ(batch.code, 1);  // the missing frame
+  const fs::path out = scratch("eval_out.txt"), err = scratch("eval_err.txt");
+  const std::string cmd = "cd " + scratch("").string() + " && " + TAIHRI_CLI + " eval --pred " + pred + " --gt " + kImages +
+                          "/ground_truth.jsonl > " + out.string() + " 2> " + err.string();
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << slurp(err);
+  const Json report = Json::parse(slurp(out));
+  EXPECT_EQ(report["samples"], 1);
+  EXPECT_EQ(report["failed_images"], 1);
+  EXPECT_EQ(report["matched_by_file_name"], 2);
+  EXPECT_EQ(report["images_without_prediction"], 2);
+  EXPECT_EQ(report["overall"]["evaluated"], 2);
+  EXPECT_NE(slurp(err).find("2 image(s) paired by file name alone"), std::string::npos) << slurp(err);
+}
+
 TEST(RunInputs, SeveralQuestionsAnswerAsSeparateRuns) {
   const Frame f = demo_frame(2);
   const std::vector<std::string> questions = {"--keypoints left_shoulder,left_elbow", "--task hug",
