@@ -1,5 +1,6 @@
 // `taihri align`: moves a root-relative body mesh into the camera frame by aligning its joints to
 // TAIHRI's predicted anchors (taihri/mesh_align.h), and reports the residual at each anchor.
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -75,7 +76,15 @@ TAIHRI_COMMAND(align, "move a root-relative mesh into the camera frame onto pred
         alignment.residuals[i] * 1000.0;
   }
   report["residual_mm"] = std::move(residuals);
+  const taihri::AlignConditioning& c = alignment.conditioning;
+  const auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(); };
+  report["conditioning"] = {{"anchor_singular_values_m", c.anchor_singular_values},
+                            {"mesh_singular_values_m", c.mesh_singular_values},
+                            {"condition_number", finite_or_null(c.condition_number)},
+                            {"roll_deg_per_cm", finite_or_null(c.roll_deg_per_cm)}};
+  report["warnings"] = alignment.warnings;
   report["out"] = out_path;
+  for (const std::string& warning : alignment.warnings) std::fprintf(stderr, "taihri align: warning: %s\n", warning.c_str());
   std::puts(report.dump(2).c_str());
   return 0;
 }

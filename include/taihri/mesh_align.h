@@ -3,8 +3,8 @@
 // keypoints. 1 anchor: translation only. 2 anchors: translation plus the rotation that turns the
 // mesh's anchor direction onto the predicted one by the smallest angle (the roll about that
 // direction is unobservable, so none is added). 3 or more: least-squares rigid fit (Umeyama),
-// optionally with a uniform scale; anchors on one line fall back to the 2-anchor rule along their
-// common direction.
+// optionally with a uniform scale; anchors on or near one line fall back to the 2-anchor rule
+// along their common direction, as their roll is then set by noise alone.
 #pragma once
 
 #include <array>
@@ -52,14 +52,35 @@ struct Similarity {
 enum class AlignMethod { kTranslation, kLeastTurn, kLeastSquares };
 std::string_view align_method_name(AlignMethod method);
 
+// The condition number (largest over second-largest singular value of the centred points) above
+// which 3 or more anchors are nearly collinear: the least-squares fit is used with a warning.
+inline constexpr double kIllConditioned = 10;
+// ... and above which they count as on one line: the least-turn rule is used, with a warning.
+inline constexpr double kCollinear = 100;
+
+// How well the anchors fix the rotation: the spread of each point set along its principal axes.
+struct AlignConditioning {
+  std::array<double, 3> anchor_singular_values{};  // of the centred anchors, metres, largest first
+  std::array<double, 3> mesh_singular_values{};    // of the centred mesh joints
+  // Largest over second-largest singular value, the larger of the two sets'; NaN for 1 or 2
+  // anchors, whose roll about their line the fit never sets.
+  double condition_number = 0;
+  // About how far (degrees) an error of 1 cm in the anchors turns the mesh about their principal
+  // axis: 0.01 m over the smaller second singular value, in radians; NaN for 1 or 2 anchors.
+  double roll_deg_per_cm = 0;
+};
+
 struct Alignment {
   Similarity transform;
   AlignMethod method = AlignMethod::kTranslation;
   std::vector<double> residuals;  // |T(mesh joint) - anchor| per anchor, metres
+  AlignConditioning conditioning;
+  std::vector<std::string> warnings;  // one line each: a nearly collinear or collinear set
 };
 
 // Aligns mesh_points[i] to anchors[i]. Throws taihri::Error on no anchors, different counts,
-// non-finite points, coincident anchors (2 or more at one place), or `with_scale` with 1 anchor.
+// non-finite points, coincident anchors (2 or more at one place), or `with_scale` with fewer than
+// 3 anchors (with 2 the scale is the ratio of one distance, which one noisy anchor sets).
 Alignment align_to_anchors(std::span<const Vec3> mesh_points, std::span<const Vec3> anchors,
                            bool with_scale);
 

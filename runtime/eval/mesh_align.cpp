@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include <Eigen/Geometry>
@@ -68,8 +69,20 @@ Similarity from_eigen(const Eigen::Matrix3d& rotation, const Eigen::Vector3d& tr
 
 // Coordinates are metres; anything closer than this is the same place.
 constexpr double kCoincidentMetres = 1e-9;
-// A set whose second principal spread is this small relative to the first lies on one line.
-constexpr double kCollinearRatio = 1e-6;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+
+std::array<double, 3> padded(const Eigen::VectorXd& values) {
+  std::array<double, 3> out{};
+  for (Eigen::Index i = 0; i < std::min<Eigen::Index>(3, values.size()); ++i) out[size_t(i)] = values(i);
+  return out;
+}
+
+std::string format_number(const char* format, double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, format, value);
+  return text;
+}
 
 // The least-turn alignment of direction `from` onto `to` about the centroids.
 Similarity least_turn(const Eigen::Vector3d& from, const Eigen::Vector3d& to,
@@ -201,13 +214,18 @@ Alignment align_to_anchors(std::span<const Vec3> mesh_points, std::span<const Ve
     dst.col(i) = to_eigen(anchors[static_cast<size_t>(i)]);
   }
   if (!src.allFinite() || !dst.allFinite()) throw Error("an anchor or mesh joint is not finite");
-  if (n == 1 && with_scale) throw Error("a scale needs at least 2 anchors");
+  if (with_scale && n < 3) {
+    throw Error("a scale needs at least 3 anchors: with " + std::to_string(n) +
+                " it is the ratio of one distance, which one noisy anchor sets");
+  }
 
   const Eigen::Vector3d src_mean = src.rowwise().mean();
   const Eigen::Vector3d dst_mean = dst.rowwise().mean();
   const Eigen::Matrix3Xd src_c = src.colwise() - src_mean;
   const Eigen::Matrix3Xd dst_c = dst.colwise() - dst_mean;
   Alignment a;
+  a.conditioning.condition_number = kNaN;
+  a.conditioning.roll_deg_per_cm = kNaN;
   if (n == 1) {
     a.method = AlignMethod::kTranslation;
     a.transform = from_eigen(Eigen::Matrix3d::Identity(), dst_mean - src_mean, 1.0);
@@ -215,11 +233,34 @@ Alignment align_to_anchors(std::span<const Vec3> mesh_points, std::span<const Ve
     const Eigen::JacobiSVD<Eigen::Matrix3Xd> src_svd(src_c, Eigen::ComputeFullU);
     const Eigen::JacobiSVD<Eigen::Matrix3Xd> dst_svd(dst_c, Eigen::ComputeFullU);
     const Eigen::VectorXd sv = src_svd.singularValues();  // min(3, n) values
-    if (sv(0) < kCoincidentMetres || dst_svd.singularValues()(0) < kCoincidentMetres) {
+    const Eigen::VectorXd dv = dst_svd.singularValues();
+    if (sv(0) < kCoincidentMetres || dv(0) < kCoincidentMetres) {
       throw Error("the anchors (or their mesh joints) all lie at one point");
     }
+    AlignConditioning& c = a.conditioning;
+    c.anchor_singular_values = padded(dv);
+    c.mesh_singular_values = padded(sv);
+    if (n >= 3) {
+      // The roll about the principal axis is fixed only by the spread across it.
+      const double across = std::min(sv(1), dv(1));
+      c.condition_number = std::max(sv(1) > 0 ? sv(0) / sv(1) : HUGE_VAL, dv(1) > 0 ? dv(0) / dv(1) : HUGE_VAL);
+      c.roll_deg_per_cm = across > 0 ? 0.01 / across * 180 / kPi : HUGE_VAL;
+      const std::string how = "the anchors (or their mesh joints) lie " +
+                              std::string(c.condition_number >= kCollinear ? "on" : "near") +
+                              " one line (condition number " +
+                              (std::isfinite(c.condition_number) ? format_number("%.3g", c.condition_number) : "infinite") +
+                              ")";
+      if (c.condition_number >= kCollinear) {
+        a.warnings.push_back(how + ": the roll about it is not observable, so the least-turn rotation is used, "
+                                   "as for 2 anchors; add an anchor off the line");
+      } else if (c.condition_number >= kIllConditioned) {
+        a.warnings.push_back(how + ": the roll about it is poorly fixed, 1 cm of anchor error turns the mesh by "
+                                   "about " + format_number("%.0f", c.roll_deg_per_cm) +
+                             " degrees; add an anchor off the line");
+      }
+    }
     const double scale = with_scale ? dst_c.norm() / src_c.norm() : 1.0;
-    if (n == 2 || sv(1) < kCollinearRatio * sv(0)) {
+    if (n == 2 || c.condition_number >= kCollinear) {
       // The line's direction, oriented from the first anchor to the last for both sets.
       Eigen::Vector3d from = src_svd.matrixU().col(0);
       Eigen::Vector3d to = dst_svd.matrixU().col(0);

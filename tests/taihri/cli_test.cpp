@@ -271,6 +271,42 @@ TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
                     anchors + " --out /nonexistent/dir/out.obj").code, 1);
   EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
                     joints).code, 1);
+  EXPECT_EQ(j["warnings"], nlohmann::json::array());
+  EXPECT_LT(j["conditioning"]["condition_number"].get<double>(), 10);
+
+  // Two anchors cannot carry a scale.
+  const CliRun scale2 = run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " + anchors +
+                                " --joints right_shoulder,right_elbow --scale --out " + out);
+  EXPECT_EQ(scale2.code, 1);
+  EXPECT_NE(scale2.err.find("at least 3 anchors"), std::string::npos) << scale2.err;
+  // Nearly on one line: the fit goes ahead with a warning in the report and on stderr.
+  const std::string line = write_file(
+      "cli_line.json", "{\"right_shoulder\": [0, 0, 0], \"right_elbow\": [0.3, 0.02, 0], \"right_wrist\": [0.6, 0, 0]}");
+  const CliRun near = run_cli("align --mesh " + mesh + " --mesh-joints " + line + " --anchors " + line + " --out " + out);
+  ASSERT_EQ(near.code, 0) << near.err;
+  const nlohmann::json w = nlohmann::json::parse(near.out);
+  ASSERT_EQ(w["warnings"].size(), 1u);
+  EXPECT_GT(w["conditioning"]["condition_number"].get<double>(), 10);
+  EXPECT_NE(near.err.find("taihri align: warning: "), std::string::npos) << near.err;
+}
+
+// docs/mesh-align.md's worked example, on the files it ships.
+TEST(AlignCli, TheDocumentedExampleRuns) {
+  const std::string dir = std::string(TAIHRI_TEST_DATA_DIR) + "/../../docs/examples/align/";
+  const std::string files = "align --mesh " + dir + "body.obj --mesh-joints " + dir + "body_joints.json --anchors " +
+                            dir + "frame0_anchors.json --out " + scratch("example.obj");
+  const CliRun all = run_cli(files);
+  ASSERT_EQ(all.code, 0) << all.err;
+  const nlohmann::json j = nlohmann::json::parse(all.out);
+  EXPECT_EQ(j["method"], "least_squares");
+  EXPECT_EQ(j["residual_mm"].size(), 10u);
+  for (const auto& [joint, mm] : j["residual_mm"].items()) EXPECT_LT(mm.get<double>(), 60) << joint;
+  EXPECT_TRUE(j["warnings"].empty());
+  EXPECT_TRUE(all.err.empty()) << all.err;
+  const CliRun spine = run_cli(files + " --joints head,neck,spine3");
+  ASSERT_EQ(spine.code, 0) << spine.err;
+  EXPECT_EQ(nlohmann::json::parse(spine.out)["warnings"].size(), 1u);
+  EXPECT_EQ(run_cli(files + " --joints left_shoulder,right_shoulder --scale").code, 1);
 }
 
 }  // namespace

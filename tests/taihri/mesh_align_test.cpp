@@ -68,11 +68,10 @@ TEST(MeshAlign, TwoAnchorsUseTheLeastTurn) {
   EXPECT_NEAR(turn.angle(), std::acos(d_from.normalized().dot(general * d_from.normalized())),
               1e-12);
 
-  // With scale: a 1.25x larger target is met exactly; without, the residual is split evenly.
+  // A scale from one distance is refused; without it, the residual of a 1.25x larger target is
+  // split evenly.
   const std::vector<Vec3> to3 = {moved(truth, t, 1.25, from[0]), moved(truth, t, 1.25, from[1])};
-  const Alignment scaled = align_to_anchors(from, to3, true);
-  EXPECT_NEAR(scaled.transform.scale, 1.25, 1e-12);
-  for (double r : scaled.residuals) EXPECT_LT(r, 1e-12);
+  EXPECT_THROW(align_to_anchors(from, to3, true), Error);
   const Alignment rigid = align_to_anchors(from, to3, false);
   EXPECT_NEAR(rigid.residuals[0], 0.3 * 0.25 / 2, 1e-12);
   EXPECT_NEAR(rigid.residuals[1], 0.3 * 0.25 / 2, 1e-12);
@@ -112,6 +111,63 @@ TEST(MeshAlign, CollinearAnchorsFallBackToTheLeastTurn) {
   EXPECT_EQ(a.method, AlignMethod::kLeastTurn);
   EXPECT_TRUE(rotation_of(a.transform).isApprox(truth, 1e-10));
   for (double r : a.residuals) EXPECT_LT(r, 1e-10);
+}
+
+double angle_between(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle() * 180 / M_PI;
+}
+
+TEST(MeshAlign, ReportsTheConditioningOfTheAnchors) {
+  const Eigen::Matrix3d truth = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d t(0.1, 0.2, 2.5);
+  std::vector<Vec3> to;
+  for (const Vec3& p : kArm) to.push_back(moved(truth, t, 1, p));
+  const Alignment good = align_to_anchors(kArm, to, false);
+  EXPECT_TRUE(good.warnings.empty());
+  const AlignConditioning& c = good.conditioning;
+  EXPECT_LT(c.condition_number, kIllConditioned);
+  EXPECT_NEAR(c.condition_number, c.mesh_singular_values[0] / c.mesh_singular_values[1], 1e-9);
+  // A rigid motion keeps the spread: the two sets' singular values agree.
+  for (size_t i = 0; i < 3; ++i) EXPECT_NEAR(c.anchor_singular_values[i], c.mesh_singular_values[i], 1e-12);
+  EXPECT_GE(c.mesh_singular_values[0], c.mesh_singular_values[1]);
+  EXPECT_NEAR(c.roll_deg_per_cm, 0.01 / c.mesh_singular_values[1] * 180 / M_PI, 1e-9);
+  const std::vector<Vec3> two_from = {kArm[0], kArm[1]}, two_to = {to[0], to[1]};
+  const Alignment two = align_to_anchors(two_from, two_to, false);
+  EXPECT_TRUE(std::isnan(two.conditioning.condition_number));
+  EXPECT_TRUE(two.warnings.empty());
+}
+
+// Three anchors 2 mm off one line and a 4 mm error across it: a least-squares fit would roll the
+// mesh by tens of degrees, so the least-turn rule is used and said.
+TEST(MeshAlign, NearlyCollinearAnchorsWarnAndKeepTheRollSmall) {
+  const std::vector<Vec3> from = {{0, 0, 0}, {0.3, 0.002, 0}, {0.6, 0, 0}};
+  const Eigen::Matrix3d truth = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d t(0.1, 0.2, 2.5);
+  std::vector<Vec3> to;
+  for (const Vec3& p : from) to.push_back(moved(truth, t, 1, p));
+  to[1][2] += 0.004;
+  const Alignment a = align_to_anchors(from, to, false);
+  EXPECT_EQ(a.method, AlignMethod::kLeastTurn);
+  EXPECT_GE(a.conditioning.condition_number, kCollinear);
+  ASSERT_EQ(a.warnings.size(), 1u);
+  EXPECT_NE(a.warnings[0].find("on one line"), std::string::npos) << a.warnings[0];
+  EXPECT_LT(angle_between(rotation_of(a.transform), truth), 1.0);
+
+  // 2 cm off the line: still a least-squares fit, with a warning that gives the roll's
+  // sensitivity.
+  const std::vector<Vec3> near = {{0, 0, 0}, {0.3, 0.02, 0}, {0.6, 0, 0}};
+  std::vector<Vec3> near_to;
+  for (const Vec3& p : near) near_to.push_back(moved(truth, t, 1, p));
+  const Alignment b = align_to_anchors(near, near_to, false);
+  EXPECT_EQ(b.method, AlignMethod::kLeastSquares);
+  EXPECT_GE(b.conditioning.condition_number, kIllConditioned);
+  EXPECT_LT(b.conditioning.condition_number, kCollinear);
+  ASSERT_EQ(b.warnings.size(), 1u);
+  EXPECT_NE(b.warnings[0].find("poorly fixed"), std::string::npos) << b.warnings[0];
+  EXPECT_GT(b.conditioning.roll_deg_per_cm, 10);
+  EXPECT_LT(angle_between(rotation_of(b.transform), truth), 1e-6);
+  // A scale needs 3 anchors; 3 or more may carry one.
+  EXPECT_NO_THROW(align_to_anchors(near, near_to, true));
 }
 
 TEST(MeshAlign, RefusesDegenerateInput) {
