@@ -188,6 +188,56 @@ TEST(EvalCli, ReportsMetricsAndRefusesBadFiles) {
   EXPECT_EQ(run_cli("eval --pred " + pred).code, 1);
 }
 
+TEST(EvalCli, PairsByResolvedPathThenFileNameAndRefusesNoPairAtAll) {
+  const std::string gt = write_file(
+      "cli_pair_gt.jsonl", "{\"image\": \"images/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                           "{\"image\": \"images/g.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  // As `taihri run` writes them from the same folder with "./", from another folder, and an error
+  // line of a batch.
+  const std::string pred = write_file(
+      "cli_pair_pred.jsonl", "{\"image\": \"./images/f.png\", \"keypoints_3d\": {\"right_wrist\": [0.03, 0.04, 2]}}\n"
+                             "{\"image\": \"../robot/images/g.png\", \"error\": \"cannot read image\"}\n");
+  const CliRun r = run_cli("eval --pred " + pred + " --gt " + gt);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["samples"], 1);
+  EXPECT_EQ(j["failed_images"], 1);
+  EXPECT_EQ(j["matched_by_file_name"], 1);
+  EXPECT_EQ(j["images_without_prediction"], 0);
+  EXPECT_NEAR(j["overall"]["mpjpe_mm"].get<double>(), 50.0, 1e-9);
+  EXPECT_NE(r.err.find("1 image(s) paired by file name alone"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+
+  // Two ground truths named f.png: the prediction of that name is not guessed at, and with no
+  // pair left the report would be empty, which is an error.
+  const std::string twins = write_file(
+      "cli_pair_twins.jsonl", "{\"image\": \"a/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"b/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun ambiguous = run_cli("eval --pred " + pred + " --gt " + twins);
+  EXPECT_EQ(ambiguous.code, 1);
+  EXPECT_NE(ambiguous.err.find("no prediction pairs with a ground-truth image"), std::string::npos) << ambiguous.err;
+  const std::string other = write_file(
+      "cli_pair_other.jsonl", "{\"image\": \"h.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun none = run_cli("eval --pred " + other + " --gt " + gt);
+  EXPECT_EQ(none.code, 1);
+  EXPECT_NE(none.err.find("'images/f.png'"), std::string::npos) << none.err;
+  EXPECT_TRUE(none.out.empty());
+
+  // With one pair left, the ambiguous name is said on stderr.
+  const std::string mixed = write_file(
+      "cli_pair_mixed.jsonl", "{\"image\": \"a/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"b/f.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                              "{\"image\": \"h.png\", \"joints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const std::string both = write_file(
+      "cli_pair_both.jsonl", "{\"image\": \"c/f.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n"
+                             "{\"image\": \"h.png\", \"keypoints_3d\": {\"right_wrist\": [0, 0, 2]}}\n");
+  const CliRun partly = run_cli("eval --pred " + both + " --gt " + mixed);
+  ASSERT_EQ(partly.code, 0) << partly.err;
+  EXPECT_EQ(nlohmann::json::parse(partly.out)["samples"], 1);
+  EXPECT_NE(partly.err.find("1 file name(s) left unpaired"), std::string::npos) << partly.err;
+  EXPECT_NE(partly.err.find("f.png"), std::string::npos) << partly.err;
+}
+
 TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
   const std::string mesh = write_file("cli_body.obj", "v 0 0 0\nv 0.3 0 0\nv 0 0.3 0\nf 1 2 3\n");
   const std::string joints = write_file(
@@ -221,6 +271,42 @@ TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
                     anchors + " --out /nonexistent/dir/out.obj").code, 1);
   EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
                     joints).code, 1);
+  EXPECT_EQ(j["warnings"], nlohmann::json::array());
+  EXPECT_LT(j["conditioning"]["condition_number"].get<double>(), 10);
+
+  // Two anchors cannot carry a scale.
+  const CliRun scale2 = run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " + anchors +
+                                " --joints right_shoulder,right_elbow --scale --out " + out);
+  EXPECT_EQ(scale2.code, 1);
+  EXPECT_NE(scale2.err.find("at least 3 anchors"), std::string::npos) << scale2.err;
+  // Nearly on one line: the fit goes ahead with a warning in the report and on stderr.
+  const std::string line = write_file(
+      "cli_line.json", "{\"right_shoulder\": [0, 0, 0], \"right_elbow\": [0.3, 0.02, 0], \"right_wrist\": [0.6, 0, 0]}");
+  const CliRun near = run_cli("align --mesh " + mesh + " --mesh-joints " + line + " --anchors " + line + " --out " + out);
+  ASSERT_EQ(near.code, 0) << near.err;
+  const nlohmann::json w = nlohmann::json::parse(near.out);
+  ASSERT_EQ(w["warnings"].size(), 1u);
+  EXPECT_GT(w["conditioning"]["condition_number"].get<double>(), 10);
+  EXPECT_NE(near.err.find("taihri align: warning: "), std::string::npos) << near.err;
+}
+
+// docs/mesh-align.md's worked example, on the files it ships.
+TEST(AlignCli, TheDocumentedExampleRuns) {
+  const std::string dir = std::string(TAIHRI_TEST_DATA_DIR) + "/../../docs/examples/align/";
+  const std::string files = "align --mesh " + dir + "body.obj --mesh-joints " + dir + "body_joints.json --anchors " +
+                            dir + "frame0_anchors.json --out " + scratch("example.obj");
+  const CliRun all = run_cli(files);
+  ASSERT_EQ(all.code, 0) << all.err;
+  const nlohmann::json j = nlohmann::json::parse(all.out);
+  EXPECT_EQ(j["method"], "least_squares");
+  EXPECT_EQ(j["residual_mm"].size(), 10u);
+  for (const auto& [joint, mm] : j["residual_mm"].items()) EXPECT_LT(mm.get<double>(), 60) << joint;
+  EXPECT_TRUE(j["warnings"].empty());
+  EXPECT_TRUE(all.err.empty()) << all.err;
+  const CliRun spine = run_cli(files + " --joints head,neck,spine3");
+  ASSERT_EQ(spine.code, 0) << spine.err;
+  EXPECT_EQ(nlohmann::json::parse(spine.out)["warnings"].size(), 1u);
+  EXPECT_EQ(run_cli(files + " --joints left_shoulder,right_shoulder --scale").code, 1);
 }
 
 }  // namespace
