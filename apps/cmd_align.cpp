@@ -22,7 +22,7 @@ const taihri::app::CommandSpec kAlignSpec{
         {"mesh-joints", "FILE", "its joints: {name: [x, y, z]} or 22+ points in SMPL order (metres)"},
         {"anchors", "FILE", "a taihri run result (its keypoints_3d) or {name: [x, y, z]}, camera frame, metres"},
         {"joints", "LIST", "the anchors to use, comma-separated (default: every joint both files have)"},
-        {"scale", "", "also fit a uniform scale (default: rigid)"},
+        {"scale", "", "also fit a uniform scale (3 or more anchors; default: rigid)"},
         {"out", "FILE", "write the aligned mesh there (OBJ)"},
     },
     {},

@@ -41,6 +41,7 @@ std::string command_help(const std::string& name, const std::string& summary, co
   std::istringstream forms(spec.synopsis);
   std::string line;
   bool first = true;
+  if (spec.synopsis.empty()) out << "usage: taihri " << name << "\n";
   while (std::getline(forms, line)) {
     if (line.rfind("    ", 0) == 0) {
       out << std::string(lead.size(), ' ') << line.substr(4) << "\n";

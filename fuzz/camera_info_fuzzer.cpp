@@ -13,7 +13,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     const taihri::CameraInfo camera =
         taihri::parse_camera_info(std::string_view(reinterpret_cast<const char*>(data), size), "fuzz-camera");
-    std::vector<std::string> problems;
+    std::vector<taihri::Problem> problems;
     const int width = camera.width > 0 ? camera.width : 640;
     const int height = camera.height > 0 ? camera.height : 480;
     taihri::intrinsics_for_image(camera, width, height, problems);

@@ -4,8 +4,8 @@
 # (NEON only). Each run first prints the CPU features and kernel paths `taihri cpu` sees, which
 # must be that core's features and best path (i8mm, dotprod, neon); an illegal instruction (a
 # kernel chosen for a feature the core lacks) fails that run. The first core takes the whole
-# suite but the serve soak (scripts/test-selection.sh); the others take the areas whose answers go
-# through the kernel path the core selects, as the forced x86 runs do.
+# suite but the serve soak; the others take the areas that check the kernel path the core selects
+# (scripts/test-selection.sh).
 #
 # Installs the cross compiler, qemu-user and mmdebstrap when missing, and keeps the arm64 root with
 # the target's libraries in a cache outside the repository, rebuilt only when its package list
@@ -105,7 +105,7 @@ for cpu in "${CPUS[@]}"; do
     failed+=("$cpu (dispatch)")
   fi
   selection=(-E "$TAIHRI_SOAK_TESTS")
-  if [ "$cpu" != "${CPUS[0]}" ]; then selection+=(-LE "$TAIHRI_KERNEL_FREE_AREAS"); fi
+  if [ "$cpu" != "${CPUS[0]}" ]; then selection+=(-L "$TAIHRI_KERNEL_PATH_AREAS"); fi
   if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT" "${selection[@]}"; then
     failed+=("$cpu")
   fi

@@ -5,6 +5,11 @@
 # .ci/run step of its own: a ctest -E/-R regex.
 TAIHRI_SOAK_TESTS='ServeSoak\.'
 # Test areas (ctest labels) that never call a dispatched kernel, or reach the kernels only through
-# the Session the session and demo areas test directly (serve): the runs that force or emulate
-# other kernel paths leave them out, since their answers cannot differ between paths.
-TAIHRI_KERNEL_FREE_AREAS='^(tokenizer|preprocess|model_file|convert|grammar|taihri|serve)$'
+# the Session the session and demo areas test directly (serve, cli: the command line's handling
+# of inputs and outputs): the forced x86 runs leave them out, since their answers cannot differ
+# between paths.
+TAIHRI_KERNEL_FREE_AREAS='^(tokenizer|preprocess|model_file|convert|grammar|taihri|serve|cli)$'
+# What the emulated ARM cores below the first run (qemu costs 10-50x): every dispatched kernel
+# against its generic twin, the quantized formats, the f32 and quantized forward passes against
+# their references, and the demo model's answers in f32, q8 and q4.
+TAIHRI_KERNEL_PATH_AREAS='^(kernels|quant|forward|demo)$'

@@ -40,7 +40,7 @@ set(test_tmp ${CMAKE_BINARY_DIR}/test-tmp)
 file(MAKE_DIRECTORY ${test_tmp})
 # Every folder of C++ tests is an area (data/ holds their inputs; c_api/ is the C program below;
 # consumer/ is a project of its own against the installed packages, scripts/check-packages.sh).
-set(test_areas convert demo forward grammar kernels model_file preprocess quant serve session taihri tokenizer)
+set(test_areas cli convert demo forward grammar kernels model_file preprocess quant serve session taihri tokenizer)
 foreach(area ${test_areas})
   set(area_dir ${CMAKE_CURRENT_SOURCE_DIR}/${area})
   file(GLOB area_sources CONFIGURE_DEPENDS ${area_dir}/*.cpp)
@@ -69,6 +69,11 @@ foreach(area ${test_areas})
     # Its own timeout, so that emulated runs (scripts/test-arm.sh gives every other test 180 s)
     # can run the f32 model's slow emulated path on a few images; natively it takes 15 s.
     set(extra_properties FIXTURES_REQUIRED demo_models TIMEOUT 600)
+    target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
+                                                 TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}")
+  elseif(area STREQUAL "cli")
+    # The taihri command on the demo model as a user runs it: inputs, flags, help, output.
+    set(extra_properties FIXTURES_REQUIRED demo_models)
     target_compile_definitions(${target} PRIVATE TAIHRI_DEMO_DIR="${CMAKE_SOURCE_DIR}/apps/demo"
                                                  TAIHRI_DEMO_MODELS="${TAIHRI_DEMO_MODELS}")
   elseif(area STREQUAL "serve")

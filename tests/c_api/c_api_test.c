@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
     CHECK(taihri_result_joint_confidence(result, 0, NULL) == TAIHRI_ERROR_INVALID_ARGUMENT);
     CHECK(strstr(taihri_result_json(result), "\"keypoints_3d\"") != NULL);
     CHECK(strstr(taihri_result_json(result), "\"mass_5\"") != NULL);
-    CHECK(strstr(taihri_result_json(result), "\"runtime\":{\"version\":\"" TAIHRI_VERSION_STRING "\"}") != NULL);
+    CHECK(strstr(taihri_result_json(result), "\"runtime\":{\"version\":\"" TAIHRI_VERSION_STRING "\",\"model\":{\"file\":\"") != NULL);
     CHECK(strstr(taihri_result_raw_text(result), "<|kpt3d_end|>") != NULL);
     CHECK(taihri_result_total_ms(result) > 0);
     taihri_result_free(result);

@@ -49,7 +49,7 @@ TEST(PreprocessCli, FailsCleanlyOnBadInput) {
   EXPECT_EQ(run_cli("--image " + image + " --size 64x32 --filter nearest --out " + out), 1);
   EXPECT_EQ(run_cli("--image " + image + " --size 64x32 --out " + out + ".unknown"), 1);
   EXPECT_EQ(run_cli("--image " + image + " --max-pixels 10 --min-pixels 20 --out " + out), 1);
-  EXPECT_EQ(run_cli("--image " + image), 1);
+  EXPECT_EQ(run_cli("--image " + image), 2);  // --out missing: a usage mistake
 }
 
 }  // namespace

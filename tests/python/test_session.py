@@ -69,7 +69,9 @@ class SessionTest(unittest.TestCase):
         self.assertRegex(taihri.version(), r"^\d+\.\d+\.\d+$")
         _, rgb, meta = frame(0)
         answer = self.session.run(rgb, fx=meta["fx"], cx=meta["cx"], cy=meta["cy"], prompt=meta["prompt"])
-        self.assertEqual(answer["runtime"], {"version": taihri.version()})
+        self.assertEqual(answer["runtime"]["version"], taihri.version())
+        self.assertEqual(answer["runtime"]["model"]["file"], os.path.basename(MODEL))
+        self.assertRegex(answer["runtime"]["model"]["content_hash"], r"^[0-9a-f]{16}$")
 
     def test_task_extrinsics_and_bgr_match_the_cli(self):
         path, rgb, meta = frame(1)

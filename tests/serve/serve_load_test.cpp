@@ -73,10 +73,13 @@ TEST(ServeLoad, FourClientsGetIdenticalAnswers) {
   constexpr int kClients = 4, kPerClient = TAIHRI_EMULATED ? 10 : 250;
   ServerProcess server({"--threads", "1", "--parallel", "2"});
   std::vector<std::string> images;
-  std::vector<Json> expected;
+  std::vector<Json> requests, expected;
   for (int f = 0; f < 4; ++f) {
     images.push_back(read_file(demo_frame(f)));
-    expected.push_back(comparable(run_cli_json(demo_frame(f), good_request())));
+    Json request = good_request();
+    request["intrinsics"] = demo_intrinsics(f);
+    requests.push_back(request);
+    expected.push_back(comparable(run_cli_json(demo_frame(f), request)));
   }
   std::mutex mutex;
   std::vector<double> latencies_ms;
@@ -86,7 +89,7 @@ TEST(ServeLoad, FourClientsGetIdenticalAnswers) {
     auto client = server.client();
     const int frame = (c + r) % 4;
     const auto sent = Clock::now();
-    auto res = post_multipart(client, images[size_t(frame)], good_request().dump());
+    auto res = post_multipart(client, images[size_t(frame)], requests[size_t(frame)].dump());
     const double ms = std::chrono::duration<double, std::milli>(Clock::now() - sent).count();
     std::lock_guard lock(mutex);
     latencies_ms.push_back(ms);

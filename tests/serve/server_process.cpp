@@ -145,6 +145,11 @@ std::string ServerProcess::stderr_text() {
   return stderr_;
 }
 
+Json demo_intrinsics(int i) {
+  const Json meta = Json::parse(read_file(std::string(TAIHRI_DEMO_DIR) + "/images/frame" + std::to_string(i) + ".json"));
+  return {{"fx", meta["fx"]}, {"fy", meta["fy"]}, {"cx", meta["cx"]}, {"cy", meta["cy"]}};
+}
+
 Json good_request(const std::string& prompt) { return {{"intrinsics", demo_intrinsics()}, {"prompt", prompt}}; }
 
 httplib::Result post_multipart(httplib::Client& client, const std::string& image_bytes, const std::string& request_json) {

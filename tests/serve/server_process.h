@@ -22,6 +22,8 @@ inline std::string demo_frame(int i) { return std::string(TAIHRI_DEMO_DIR) + "/i
 
 // The camera of apps/demo/images/frame0.json, which all demo frames share.
 inline Json demo_intrinsics() { return {{"fx", 976.783}, {"cx", 441.041}, {"cy", 321.067}}; }
+// Demo frame i's own camera (frameI.json: fx, fy, cx, cy).
+Json demo_intrinsics(int i);
 
 std::string read_file(const std::string& path);
 std::string base64(const std::string& bytes);

@@ -21,14 +21,12 @@
 namespace taihri {
 namespace {
 
-// The problems of a malformed answer, without the trust codes (at_border, out_of_frame) that a
-// random model's arbitrary bins raise in a well-formed one.
+// The messages of a malformed answer's problems, without the trust codes (at_border,
+// out_of_frame) that a random model's arbitrary bins raise in a well-formed one.
 std::vector<std::string> parser_problems(const KeypointResult& r) {
   std::vector<std::string> out;
-  for (const std::string& p : r.problems) {
-    if (p.find(": at_border: ") == std::string::npos && p.find(": out_of_frame: ") == std::string::npos) {
-      out.push_back(p);
-    }
+  for (const Problem& p : r.problems) {
+    if (p.code != "at_border" && p.code != "out_of_frame") out.push_back(p.message);
   }
   return out;
 }

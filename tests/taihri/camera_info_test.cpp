@@ -122,7 +122,7 @@ TEST(CameraInfo, LoadsAFileAndNamesAMissingOne) {
 
 TEST(CameraInfo, ScalesToTheImageAndSaysSo) {
   const CameraInfo c = parse_camera_info(kJson, "cam.json");
-  std::vector<std::string> problems;
+  std::vector<Problem> problems;
   Intrinsics same = intrinsics_for_image(c, 640, 480, problems);
   EXPECT_EQ(same.fx, kFx);
   EXPECT_TRUE(problems.empty());
@@ -132,8 +132,9 @@ TEST(CameraInfo, ScalesToTheImageAndSaysSo) {
   EXPECT_EQ(half.cx, kCx / 2);
   EXPECT_EQ(half.cy, kCy / 2);
   ASSERT_EQ(problems.size(), 1u);
-  EXPECT_NE(problems[0].find("scaled by 0.5 x 0.5"), std::string::npos) << problems[0];
-  EXPECT_NE(problems[0].find("cam.json"), std::string::npos) << problems[0];
+  EXPECT_EQ(problems[0].code, "intrinsics_scaled");
+  EXPECT_NE(problems[0].message.find("scaled by 0.5 x 0.5"), std::string::npos) << problems[0].message;
+  EXPECT_NE(problems[0].message.find("cam.json"), std::string::npos) << problems[0].message;
   // 640x480 to 427x320 rounds the width: still the same aspect ratio.
   EXPECT_NO_THROW(intrinsics_for_image(c, 427, 320, problems));
   try {
@@ -145,13 +146,13 @@ TEST(CameraInfo, ScalesToTheImageAndSaysSo) {
 }
 
 TEST(CameraInfo, ReportsNonZeroDistortion) {
-  std::vector<std::string> problems;
+  std::vector<Problem> problems;
   intrinsics_for_image(parse_camera_info(opencv_file(".yml", false), "cam.yml"), 640, 480, problems);
   EXPECT_TRUE(problems.empty());
   intrinsics_for_image(parse_camera_info(opencv_file(".yml", true), "cam.yml"), 640, 480, problems);
   ASSERT_EQ(problems.size(), 1u);
-  EXPECT_NE(problems[0].find("distortion"), std::string::npos) << problems[0];
-  EXPECT_NE(problems[0].find("0.12"), std::string::npos) << problems[0];
+  EXPECT_EQ(problems[0].code, "distortion_ignored");
+  EXPECT_NE(problems[0].message.find("0.12"), std::string::npos) << problems[0].message;
 }
 
 // Each bad file's message names the file, the line (where there is one) and what was expected.

@@ -61,7 +61,8 @@ TEST(VersionCli, ReportsTheProjectVersion) {
 TEST(ParseCli, WritesTheResultJson) {
   const std::string extrinsics = write_file(
       "cli_cam.json", "{\"camera_to_base\": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}");
-  const CliRun r = run_cli("parse --text " + kAnswer +
+  // Every digit, to check the decoding formulas exactly.
+  const CliRun r = run_cli("parse --full-precision --text " + kAnswer +
                         " --image-size 1280x720 --fx 600 --cx 640 --cy 360 --crop 1400"
                         " --extrinsics " + extrinsics + " --task hand_shake --image f.png");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -120,7 +121,8 @@ TEST(ParseCli, CameraInfoFilesGiveTheJsonOfTheFlags) {
   EXPECT_EQ(a["keypoints_3d"], b["keypoints_3d"]);
   EXPECT_EQ(a["keypoints_2d"], b["keypoints_2d"]);
   ASSERT_EQ(a["problems"].size(), 1u);
-  EXPECT_NE(a["problems"][0].get<std::string>().find("scaled by 0.5 x 0.5"), std::string::npos) << scaled.out;
+  EXPECT_EQ(a["problems"][0]["code"], "intrinsics_scaled");
+  EXPECT_NE(a["problems"][0]["message"].get<std::string>().find("scaled by 0.5 x 0.5"), std::string::npos) << scaled.out;
 }
 
 TEST(ParseCli, FailsWithOneLineOnBadInput) {
@@ -147,7 +149,6 @@ TEST(ParseCli, FailsWithOneLineOnBadInput) {
       base + good + " --extrinsics " + scaled,
       base + good + " --text-file /nonexistent/answer.txt",
       "parse " + good,
-      base + good + " --bogus 1",
       base + good + " --camera-info " + write_file("cli_camera_ok.json", R"({"fx": 500, "cx": 320, "cy": 240})"),
       base + "--image-size 640x480 --camera-info /nonexistent/camera.yaml",
       base + "--image-size 640x480 --camera-info " + write_file("cli_camera_bad.yaml", "width: 640\nK: [1, 0]\n"),
@@ -161,6 +162,11 @@ TEST(ParseCli, FailsWithOneLineOnBadInput) {
     EXPECT_EQ(r.err.find("error:"), r.err.find("taihri parse: ") + 14) << r.err;
     EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << args << "\n" << r.err;
   }
+  // A flag the command does not have is a usage mistake: exit 2, and a pointer to --help.
+  const CliRun unknown = run_cli(base + good + " --bogus 1");
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.err.find("unknown flag --bogus (taihri parse --help lists the flags)"), std::string::npos)
+      << unknown.err;
 }
 
 TEST(EvalCli, ReportsMetricsAndRefusesBadFiles) {
@@ -185,7 +191,7 @@ TEST(EvalCli, ReportsMetricsAndRefusesBadFiles) {
   EXPECT_EQ(run_cli("eval --pred " + pred + " --gt /nonexistent/gt.jsonl").code, 1);
   EXPECT_EQ(run_cli("eval --pred " + pred + " --gt " + gt + " --reward-lambda 2").code, 1);
   EXPECT_EQ(run_cli("eval --pred " + pred + " --gt " + gt + " --joints nose").code, 1);
-  EXPECT_EQ(run_cli("eval --pred " + pred).code, 1);
+  EXPECT_EQ(run_cli("eval --pred " + pred).code, 2);  // --gt missing: a usage mistake
 }
 
 TEST(EvalCli, PairsByResolvedPathThenFileNameAndRefusesNoPairAtAll) {
@@ -270,7 +276,7 @@ TEST(AlignCli, MovesTheMeshOntoTheAnchors) {
   EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
                     anchors + " --out /nonexistent/dir/out.obj").code, 1);
   EXPECT_EQ(run_cli("align --mesh " + mesh + " --mesh-joints " + joints + " --anchors " +
-                    joints).code, 1);
+                    joints).code, 2);  // --out missing
   EXPECT_EQ(j["warnings"], nlohmann::json::array());
   EXPECT_LT(j["conditioning"]["condition_number"].get<double>(), 10);
 

@@ -15,9 +15,11 @@
 namespace taihri {
 namespace {
 
-bool has_problem(const KeypointResult& r, const std::string& start) {
-  for (const std::string& p : r.problems) {
-    if (p.rfind(start, 0) == 0) return true;
+// Whether `joint` has a problem with `code` (any code when empty) whose message contains `text`.
+bool has_problem(const KeypointResult& r, const std::string& joint, const std::string& code = "",
+                 const std::string& text = "") {
+  for (const Problem& p : r.problems) {
+    if (p.joint == joint && (code.empty() || p.code == code) && p.message.find(text) != std::string::npos) return true;
   }
   return false;
 }
@@ -44,13 +46,13 @@ TEST(ConfidenceFlags, FollowFromTheBins) {
   EXPECT_FALSE(r.confidence[2].in_frame);
   EXPECT_TRUE(r.confidence[3].at_border);
   EXPECT_TRUE(r.confidence[3].in_frame);
-  EXPECT_FALSE(has_problem(r, "neck:"));
-  EXPECT_TRUE(has_problem(r, "left_wrist: at_border: "));
-  EXPECT_TRUE(has_problem(r, "left_wrist: out_of_frame: "));
-  EXPECT_TRUE(has_problem(r, "right_wrist: out_of_frame: not inside the 1000x800 image"));
-  EXPECT_FALSE(has_problem(r, "right_wrist: at_border"));
-  EXPECT_TRUE(has_problem(r, "head: at_border: "));
-  EXPECT_FALSE(has_problem(r, "head: out_of_frame"));
+  EXPECT_FALSE(has_problem(r, "neck"));
+  EXPECT_TRUE(has_problem(r, "left_wrist", "at_border"));
+  EXPECT_TRUE(has_problem(r, "left_wrist", "out_of_frame"));
+  EXPECT_TRUE(has_problem(r, "right_wrist", "out_of_frame", "not inside the 1000x800 image"));
+  EXPECT_FALSE(has_problem(r, "right_wrist", "at_border"));
+  EXPECT_TRUE(has_problem(r, "head", "at_border"));
+  EXPECT_FALSE(has_problem(r, "head", "out_of_frame"));
   // Without distributions the JSON has the flags and null spreads.
   const std::string json = result_to_json(r, g, ResultJsonOptions{});
   EXPECT_NE(json.find("\"at_border\": true"), std::string::npos);
@@ -93,7 +95,7 @@ TEST(Confidence, SpreadsInOutputUnitsAndMinimumConfidence) {
   EXPECT_TRUE(r.keypoints_3d[0].visible);
   EXPECT_FALSE(r.keypoints_3d[1].visible);
   EXPECT_FALSE(r.keypoints_2d[1].visible);
-  EXPECT_TRUE(has_problem(r, "head: low_confidence: mass_5 0.011 below 0.500; reported missing"));
+  EXPECT_TRUE(has_problem(r, "head", "low_confidence", "mass_5 0.011 below 0.500; reported missing"));
 }
 
 TEST(Calibration, SpearmanByHand) {

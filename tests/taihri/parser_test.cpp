@@ -14,7 +14,7 @@ namespace {
 
 bool has_problem(const ParsedAnswer& a, const std::string& fragment) {
   return std::any_of(a.problems.begin(), a.problems.end(),
-                     [&](const std::string& p) { return p.find(fragment) != std::string::npos; });
+                     [&](const Problem& p) { return p.message.find(fragment) != std::string::npos; });
 }
 
 TEST(Joints, NamesAndIndexes) {
@@ -58,7 +58,7 @@ TEST(Parser, CanonicalAnswerWithBox) {
       "<|box_start|><12><34><560><780><|box_end|> <|kpt2d_start|> <|right_wrist|> <261>, <580> "
       "<|right_elbow|> <300>, <500> <|kpt2d_end|> <|kpt3d_start|> <|right_wrist|> <510>, <620>, "
       "<140> <|right_elbow|> <520>, <600>, <150> <|kpt3d_end|><|im_end|>");
-  EXPECT_TRUE(a.problems.empty()) << a.problems.front();
+  EXPECT_TRUE(a.problems.empty()) << a.problems.front().message;
   ASSERT_TRUE(a.box_bins);
   EXPECT_EQ(*a.box_bins, (std::array<int, 4>{12, 34, 560, 780}));
   ASSERT_EQ(a.joints.size(), 2u);
@@ -73,7 +73,7 @@ TEST(Parser, NoCommasAngleNamesAndAnyWhitespace) {
   const ParsedAnswer a = parse_answer(
       "<|kpt2d_start|><left_wrist><0><999>\n\t<|head|>  <5>,<6><|kpt2d_end|>\n"
       "<|kpt3d_start|>\n<left_wrist> <1> <2> <3>\r\n<head><4>,<5>,<6>\n<|kpt3d_end|>");
-  EXPECT_TRUE(a.problems.empty()) << a.problems.front();
+  EXPECT_TRUE(a.problems.empty()) << a.problems.front().message;
   EXPECT_FALSE(a.box_bins);
   ASSERT_EQ(a.joints.size(), 2u);
   EXPECT_EQ(a.joints[0].joint, 20);
@@ -188,8 +188,11 @@ TEST(Decode, RequestedJointsFirstAndMissingReported) {
   EXPECT_DOUBLE_EQ(r.keypoints_3d[2].x, -2.5);
   // Then both joints' border and frame codes (tests/taihri/confidence_test.cpp).
   ASSERT_EQ(r.problems.size(), 5u);
-  EXPECT_EQ(r.problems[0], "head was requested but is not in the answer");
-  EXPECT_EQ(r.problems[1].rfind("right_wrist: at_border: ", 0), 0u);
+  EXPECT_EQ(r.problems[0].code, "missing_joint");
+  EXPECT_EQ(r.problems[0].joint, "head");
+  EXPECT_EQ(r.problems[0].message, "head was requested but is not in the answer");
+  EXPECT_EQ(r.problems[1].code, "at_border");
+  EXPECT_EQ(r.problems[1].joint, "right_wrist");
 }
 
 }  // namespace

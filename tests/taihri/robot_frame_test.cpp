@@ -73,6 +73,7 @@ TEST(ResultJson, WritesTheDocumentedKeys) {
   options.extrinsics = parse_extrinsics(kExtrinsics, "cam.json");
   options.task = &find_task("shoulder_massage");
   options.timings_ms = {{"total", 12.5}};
+  options.full_precision = true;  // the decoding formulas, checked to the last digit
   const nlohmann::json j = nlohmann::json::parse(result_to_json(r, g, options));
   EXPECT_EQ(j["image"], "frame.png");
   EXPECT_TRUE(j["bbox"].is_null());
@@ -94,11 +95,15 @@ TEST(ResultJson, WritesTheDocumentedKeys) {
   EXPECT_FALSE(j["input"].contains("scale_y"));
   EXPECT_DOUBLE_EQ(j["timings_ms"]["total"].get<double>(), 12.5);
   // The malformed 2D entry, then left_shoulder's 3D bins 0: at the border, and at z = 0 not
-  // projecting into the image.
-  ASSERT_EQ(j["problems"].size(), 3u);
-  EXPECT_EQ(j["problems"][1], "left_shoulder: at_border: a written bin is 0 or 999; the joint may lie beyond the "
-                              "image or the volume");
-  EXPECT_EQ(j["problems"][2], "left_shoulder: out_of_frame: not inside the 1280x720 image");
+  // projecting into the image; last the task's target the answer lacks.
+  ASSERT_EQ(j["problems"].size(), 4u);
+  EXPECT_EQ(j["problems"][1], (nlohmann::json{{"code", "at_border"}, {"joint", "left_shoulder"},
+                                              {"message", "left_shoulder: a written bin is 0 or 999; the joint may "
+                                                          "lie beyond the image or the volume"}}));
+  EXPECT_EQ(j["problems"][2], (nlohmann::json{{"code", "out_of_frame"}, {"joint", "left_shoulder"},
+                                              {"message", "left_shoulder: not inside the 1280x720 image"}}));
+  EXPECT_EQ(j["problems"][3]["code"], "task_target_missing");
+  EXPECT_EQ(j["problems"][3]["joint"], "right_shoulder");
   EXPECT_EQ(j["confidence"]["right_wrist"]["at_border"], false);
   EXPECT_EQ(j["confidence"]["right_wrist"]["in_frame"], true);
   EXPECT_TRUE(j["confidence"]["right_wrist"]["std_px"].is_null());

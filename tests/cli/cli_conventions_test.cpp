@@ -157,7 +157,10 @@ TEST(CliConventions, DashIsStandardInputAndOutput) {
   const CliRun piped = cli("run --model " + kModel + " --image - --json -" + question + " < " + kFrame0, dir);
   ASSERT_EQ(piped.code, 0) << piped.err;
   Json a = Json::parse(from_file.out), b = Json::parse(piped.out);
-  for (Json* j : {&a, &b}) j->erase("timings_ms");
+  for (Json* j : {&a, &b}) {
+    j->erase("timings_ms");
+    j->erase("image");
+  }
   EXPECT_EQ(a, b);
   EXPECT_FALSE(fs::exists(dir / "-")) << "--json - wrote a file named '-'";
 }
