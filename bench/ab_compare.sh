@@ -74,7 +74,8 @@ one_run() {  # label run binary model extra-flags...
   local label="$1" run="$2" bin="$3" model="$4"
   shift 4
   echo "ab_compare: $(date -u +%H:%M:%S) UTC run $run $label" >&2
-  if ! "$bin" bench --model "$model" "${BENCH_FLAGS[@]}" "$@" >"$OUT/$label-$run.json" 2>"$OUT/$label-$run.log"; then
+  # --json FILE: binaries before and after bench printed a table on stdout both write the report there.
+  if ! "$bin" bench --model "$model" "${BENCH_FLAGS[@]}" "$@" --json "$OUT/$label-$run.json" >"$OUT/$label-$run.log" 2>&1; then
     echo "ab_compare: run $run of $label failed; its log:" >&2
     cat "$OUT/$label-$run.log" >&2
     exit 1

@@ -7,7 +7,9 @@
 # Usage: bench/issue6_targets.sh [options] MODELS_DIR NEW_TAIHRI [OLD_TAIHRI]
 #   MODELS_DIR  the folder bench/make_models.sh wrote (2b-q4, 2b-q4-taihri and 4b-q4 .taihri)
 #   NEW_TAIHRI  the taihri binary under test; OLD_TAIHRI the one to alternate it with (printed
-#               as A, the new one as B); with one binary, each case runs on it alone
+#               as A, the new one as B); with one binary, each case runs on it alone. The
+#               text-only cases pass --no-image, which bench has had since its default became
+#               a real 448x448 request: both binaries must be from then on.
 # Options:
 #   --cases LIST  comma-separated MODEL:SHAPE cases (default: "targets" below)
 #   --threads T   --threads of every run (default 2, the figures in bench/results/)
@@ -21,14 +23,14 @@
 #   640x480    --image-size 640x480 --prompt-tokens 16 --gen-tokens 64 (300 + 16 tokens)
 #   frame      --camera 640x480 --fx 600 --prompt-tokens 16 --gen-tokens 64 (the TAIHRI frame of a
 #              640x480 camera with f = 600: 3,300 patches, 825 image tokens, 841 prefilled)
-#   p512       --prompt-tokens 512 --gen-tokens 64
-#   p200       --prompt-tokens 200 --gen-tokens 128 (2 runs)
+#   p512       --no-image --prompt-tokens 512 --gen-tokens 64
+#   p200       --no-image --prompt-tokens 200 --gen-tokens 128 (2 runs)
 #   answers    --image-size 448x448 --prompt-tokens 16 --gen-tokens 64 --answers (whole three- and
 #              six-joint requests per decoder mode)
 #   448-p512   --image-size 448x448 --prompt-tokens 512 --gen-tokens 64 (sessions 2-3)
 #   img40      --image-size 448x448 --prompt-tokens 16 --gen-tokens 40 (session 1)
-#   p512-32    --prompt-tokens 512 --gen-tokens 32 (session 1)
-#   load       --prompt-tokens 1 --gen-tokens 1 (4 runs; for load_ms)
+#   p512-32    --no-image --prompt-tokens 512 --gen-tokens 32 (session 1)
+#   load       --no-image --prompt-tokens 1 --gen-tokens 1 (4 runs; for load_ms)
 # The default, "targets": 2b-q4:448, 2b-q4:640x480, 2b-q4:frame, 2b-q4:p512, 2b-q4:p200,
 # 2b-q4-taihri:answers, 4b-q4:640x480, 4b-q4:p200, 4b-q4:p512.
 set -euo pipefail
@@ -43,13 +45,13 @@ shape_spec() {
     448) echo "1 --image-size 448x448 --prompt-tokens 16 --gen-tokens 64" ;;
     640x480) echo "1 --image-size 640x480 --prompt-tokens 16 --gen-tokens 64" ;;
     frame) echo "1 --camera 640x480 --fx 600 --prompt-tokens 16 --gen-tokens 64" ;;
-    p512) echo "1 --prompt-tokens 512 --gen-tokens 64" ;;
-    p200) echo "2 --prompt-tokens 200 --gen-tokens 128" ;;
+    p512) echo "1 --no-image --prompt-tokens 512 --gen-tokens 64" ;;
+    p200) echo "2 --no-image --prompt-tokens 200 --gen-tokens 128" ;;
     answers) echo "1 --image-size 448x448 --prompt-tokens 16 --gen-tokens 64 --answers" ;;
     448-p512) echo "1 --image-size 448x448 --prompt-tokens 512 --gen-tokens 64" ;;
     img40) echo "1 --image-size 448x448 --prompt-tokens 16 --gen-tokens 40" ;;
-    p512-32) echo "1 --prompt-tokens 512 --gen-tokens 32" ;;
-    load) echo "4 --prompt-tokens 1 --gen-tokens 1" ;;
+    p512-32) echo "1 --no-image --prompt-tokens 512 --gen-tokens 32" ;;
+    load) echo "4 --no-image --prompt-tokens 1 --gen-tokens 1" ;;
     *) return 1 ;;
   esac
 }
