@@ -35,7 +35,8 @@ const taihri::app::CommandSpec kParseSpec{
             {
                 {"model", "FILE",
                  "take the unified focal and the interaction volume from this model file, as taihri run\n"
-                 "does (the answer then decodes to run's pixels and metres exactly)",
+                 "does: the answer then decodes to run's pixels and metres exactly (for a model that\n"
+                 "reads bins by their distributions' median, to run --bin-decoding argmax's)",
                  false, 'm'},
                 {"unified-focal", "PX",
                  "the focal length the image was unified to (default 1000, TAIHRI's; --model gives the\n"

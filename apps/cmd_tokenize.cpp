@@ -12,6 +12,7 @@
 
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "runtime/taihri/json_io.h"
 #include "runtime/model/model_file.h"
 #include "taihri/error.h"
 #include "tokenizer/tokenizer.h"
@@ -79,7 +80,7 @@ TAIHRI_COMMAND(tokenize, kDeveloper, "JSON lines: {\"text\"} to {\"ids\"}, or {\
     try {
       out = handle_line(tokenizer, line, decode, skip_special);
     } catch (const json::exception& e) {
-      out = {{"error", std::string("malformed JSON line: ") + e.what()}};
+      out = {{"error", "malformed JSON line (" + taihri::json_io::parser_detail(e) + ")"}};
     } catch (const taihri::Error& e) {
       out = {{"error", e.what()}};
     }

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <set>
 
+#include "runtime/taihri/json_io.h"
 #include "taihri/error.h"
 #include "taihri/keypoints.h"
 
@@ -126,7 +127,7 @@ Json parse_json_text(const std::string& text, const std::string& where) {
   try {
     return Json::parse(text);
   } catch (const Json::parse_error& e) {
-    throw Error(where + ": malformed JSON (" + std::string(e.what()) + ")");
+    throw Error(where + ": malformed JSON (" + json_io::parser_detail(e) + "); expected a path or an object {image, ...}");
   }
 }
 

@@ -206,10 +206,10 @@ CameraInfo parse_json(std::string_view text, std::string_view source) {
   } catch (const nlohmann::json::parse_error& e) {
     const size_t end = std::min(text.size(), size_t(e.byte));
     r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(end), '\n')) + 1,
-              "malformed JSON: " + std::string(e.what()));
+              "malformed JSON (" + json_io::parser_detail(e) + ")");
   } catch (const nlohmann::json::exception& e) {
     // A number beyond double's range (1e999) is an out_of_range, which carries no position.
-    r.fail_at(0, "malformed JSON: " + std::string(e.what()));
+    r.fail_at(0, "malformed JSON (" + json_io::parser_detail(e) + ")");
   }
   if (!j.is_object()) r.fail_at(1, "expected a JSON object {fx, fy, cx, cy[, width, height]}");
   static const char* const kFields[] = {"fx", "fy", "cx", "cy", "width", "height", "distortion"};

@@ -17,12 +17,8 @@ std::string read_text_file(const std::string& path) {
   return text.str();
 }
 
-namespace {
-
-// nlohmann's message without its "[json.exception.parse_error.101] parse error at line 1, column
-// 5: " prefix, whose place the caller states in its own words.
-std::string parser_detail(const std::string& what) {
-  std::string detail = what;
+std::string parser_detail(const nlohmann::json::exception& e) {
+  std::string detail = e.what();
   if (const size_t bracket = detail.find("] "); detail.rfind("[json.exception.", 0) == 0 && bracket != std::string::npos) {
     detail = detail.substr(bracket + 2);
   }
@@ -31,8 +27,6 @@ std::string parser_detail(const std::string& what) {
   }
   return detail;
 }
-
-}  // namespace
 
 nlohmann::json parse(std::string_view text, std::string_view source, std::string_view expected) {
   const std::string expecting = expected.empty() ? "" : "; expected " + std::string(expected);
@@ -51,10 +45,10 @@ nlohmann::json parse(std::string_view text, std::string_view source, std::string
       }
     }
     throw Error(std::string(source) + ":" + std::to_string(line) + ":" + std::to_string(column) +
-                ": malformed JSON (" + parser_detail(e.what()) + ")" + expecting);
+                ": malformed JSON (" + parser_detail(e) + ")" + expecting);
   } catch (const nlohmann::json::exception& e) {
     // A number beyond double's range (1e999) is an out_of_range, not a parse_error.
-    throw Error(std::string(source) + ": malformed JSON (" + parser_detail(e.what()) + ")" + expecting);
+    throw Error(std::string(source) + ": malformed JSON (" + parser_detail(e) + ")" + expecting);
   }
 }
 

@@ -18,6 +18,9 @@ std::string read_text_file(const std::string& path);
 // Throws taihri::Error "<source>:<line>:<column>: malformed JSON (<what is wrong>); expected
 // <expected>" on malformed JSON.
 nlohmann::json parse(std::string_view text, std::string_view source, std::string_view expected = "");
+// nlohmann's message without its "[json.exception.parse_error.101] parse error at line 1, column
+// 5: " prefix, whose place the caller states in its own words.
+std::string parser_detail(const nlohmann::json::exception& e);
 // An array of N finite numbers ([u, v] or [x, y, z]); throws taihri::Error naming `what`
 // otherwise.
 template <size_t N>
