@@ -38,6 +38,7 @@ taihri_fuzzer(camera_info_fuzzer LIBS ${fuzz_link_taihri})
 taihri_fuzzer(image_decode_fuzzer LIBS taihri_image_file)
 taihri_fuzzer(safetensors_header_fuzzer LIBS taihri_weights_tools)
 taihri_fuzzer(hf_config_fuzzer LIBS taihri_weights_tools)
+taihri_fuzzer(request_json_fuzzer SOURCES apps/request_json.cpp LIBS ${fuzz_link_taihri})
 
 add_custom_target(fuzz_targets DEPENDS ${TAIHRI_FUZZ_TARGETS})
 
