@@ -37,7 +37,7 @@ const taihri::app::CommandSpec kRunSpec{
     "--model M (--image I | --image-dir DIR | --image-list FILE | --video PATH|/dev/videoN)\n"
     "    (--fx F [--fy F] --cx C --cy C | --camera-info FILE) (--prompt \"...\" | --keypoints a,b,c | --task T)...\n"
     "    [--json OUT] [--overlay OUT.png | --overlay-dir DIR] [--extrinsics FILE] [flags]\n"
-    "--model M --stream [--threads N] [--kv-cache f32|f16] [--smooth ...] [--verbose]",
+    "--model M --stream [--threads N] [--kv-cache f32|f16] [--smooth ...] [--full-precision] [--verbose]",
     taihri::app::with_flags(
         taihri::app::with_flags(
             {
@@ -122,13 +122,14 @@ int run_stream_mode(const taihri::app::Flags& flags) {
                            "overlay", "overlay-dir", "extrinsics", "task", "crop", "box", "max-tokens",
                            "repetition-penalty", "min-pixels", "max-pixels", "bin-decoding", "any-order",
                            "unconstrained", "no-jump-forward", "camera-info", "video", "every", "max-frames",
-                           "overlay-video", "min-confidence", "full-precision"}) {
+                           "overlay-video", "min-confidence"}) {
     if (flags.has(name)) throw Error(std::string("--") + name + " does not apply with --stream: each line carries its request");
   }
   std::unique_ptr<taihri::Session> session = taihri::Session::open(flags.require("model"), session_options_from(flags));
   taihri::app::StreamOptions stream;
   if (const auto spec = flags.get("smooth")) stream.smoothing = taihri::parse_smoothing(*spec);
   stream.smooth_reset = int(flags.get_int("smooth-reset", 5));
+  stream.full_precision = flags.has("full-precision");
   if (flags.has("smooth-reset") && !stream.smoothing) throw Error("--smooth-reset goes with --smooth");
   if (stream.smooth_reset < 0) throw Error("--smooth-reset must not be negative");
   int failures = taihri::app::run_stream(*session, std::cin, stdout, stream);

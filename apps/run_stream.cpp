@@ -28,6 +28,7 @@ std::vector<std::string> answer_line(Session& session, const std::string& line, 
   Json body = parse_json_bounded(line);
   id = request_id(body);
   ParsedRequest parsed = parse_request(body, ImageSource::kBytesOrPath);
+  parsed.result_options.full_precision = options.full_precision;
   if (parsed.image_path.has_value() == parsed.image_bytes.has_value()) {
     throw RequestError("invalid_request", "give exactly one of image (a path) or image_base64");
   }

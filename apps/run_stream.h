@@ -17,6 +17,7 @@ struct StreamOptions {
   // question), timed by its "timestamp_ms" (required then); the unfiltered values go under "raw".
   std::optional<OneEuroParams> smoothing;
   int smooth_reset = 5;
+  bool full_precision = false;  // --full-precision: every digit of the answers' numbers
 };
 
 // Answers every non-blank line of `in`; a bad line gets {"id": ..., "error": {...}} and the next

@@ -249,6 +249,19 @@ TEST(ResultJson, NumbersAreRoundedUnlessFullPrecisionAndTheModelIsNamed) {
     if (p.is_null()) continue;
     for (size_t a = 0; a < 3; ++a) EXPECT_NEAR(r["keypoints_3d"][joint][a].get<double>(), p[a].get<double>(), 0.5e-4);
   }
+  // The stream mode writes the same digits, and all of them when asked.
+  const fs::path line = scratch_dir() / "request.jsonl";
+  std::ofstream(line) << Json{{"image", kFrame0},
+                              {"intrinsics", {{"fx", 976.783}, {"cx", 441.041}, {"cy", 321.067}}},
+                              {"keypoints", {"right_wrist", "left_wrist", "head"}}}
+                             .dump()
+                      << "\n";
+  const CliRun streamed = cli("run --model " + kModel + " --threads 1 --stream < " + line.string());
+  const CliRun streamed_full = cli("run --model " + kModel + " --threads 1 --stream --full-precision < " + line.string());
+  ASSERT_EQ(streamed.code, 0) << streamed.err;
+  ASSERT_EQ(streamed_full.code, 0) << streamed_full.err;
+  EXPECT_EQ(Json::parse(streamed.out)["keypoints_3d"], r["keypoints_3d"]);
+  EXPECT_EQ(Json::parse(streamed_full.out)["keypoints_3d"], f["keypoints_3d"]);
   const Json& model = r["runtime"]["model"];
   EXPECT_EQ(model["file"], "taihri-demo-q8.taihri");
   EXPECT_TRUE(std::regex_match(model["content_hash"].get<std::string>(), std::regex("[0-9a-f]{16}"))) << model;
