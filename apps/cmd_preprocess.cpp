@@ -3,13 +3,14 @@
 // smart_resize decides the size and the patch grid is reported.
 #include <cstdint>
 #include <cstdio>
-#include <fstream>
+#include <filesystem>
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "apps/command.h"
 #include "apps/flags.h"
+#include "apps/image_file.h"
 #include "runtime/image/image.h"
 #include "runtime/image/preprocess.h"
 #include "runtime/image/resample.h"
@@ -58,14 +59,15 @@ TAIHRI_COMMAND(preprocess, kDeveloper, "resize an image exactly as the model's p
   const taihri::ResampleFilter filter =
       taihri::parse_resample_filter(flags.get_or("filter", config.resample));
 
-  // Checked first so a missing file gives one line instead of OpenCV's logged warning too.
-  if (!std::ifstream(in_path, std::ios::binary)) throw taihri::Error("cannot open " + in_path);
   if (!cv::haveImageWriter(out_path)) {
     throw taihri::Error("no image format for the file name " + out_path + " (use .png)");
   }
-  const cv::Mat decoded = cv::imread(in_path, cv::IMREAD_UNCHANGED);
-  if (decoded.empty()) throw taihri::Error("cannot decode image " + in_path);
-  const taihri::RgbImage image = taihri::from_cv_mat(decoded);
+  std::error_code same_error;
+  if (std::filesystem::equivalent(in_path, out_path, same_error)) {
+    throw taihri::Error("--out '" + out_path + "' is the input image; it would be overwritten");
+  }
+  // Read as every command reads images: the declared size is bounded before OpenCV decodes.
+  const taihri::RgbImage image = taihri::app::load_image_file(in_path);
 
   taihri::RgbImage resized;
   std::string detail;

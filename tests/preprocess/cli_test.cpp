@@ -2,6 +2,8 @@
 // with exit code 1.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include <cstdlib>
 #include <string>
 #include <sys/wait.h>
@@ -50,6 +52,12 @@ TEST(PreprocessCli, FailsCleanlyOnBadInput) {
   EXPECT_EQ(run_cli("--image " + image + " --size 64x32 --out " + out + ".unknown"), 1);
   EXPECT_EQ(run_cli("--image " + image + " --max-pixels 10 --min-pixels 20 --out " + out), 1);
   EXPECT_EQ(run_cli("--image " + image), 2);  // --out missing: a usage mistake
+  // The input is never the output, however the path is written.
+  const std::string copy = ::testing::TempDir() + "cli_in_place.png";
+  std::filesystem::copy_file(image, copy, std::filesystem::copy_options::overwrite_existing);
+  const auto before = std::filesystem::file_size(copy);
+  EXPECT_EQ(run_cli("--image " + copy + " --size 32x16 --out " + ::testing::TempDir() + "./cli_in_place.png"), 1);
+  EXPECT_EQ(std::filesystem::file_size(copy), before);
 }
 
 }  // namespace
