@@ -105,7 +105,7 @@ for cpu in "${CPUS[@]}"; do
     failed+=("$cpu (dispatch)")
   fi
   selection=(-E "$TAIHRI_SOAK_TESTS")
-  if [ "$cpu" != "${CPUS[0]}" ]; then selection+=(-L "$TAIHRI_KERNEL_PATH_AREAS"); fi
+  if [ "$cpu" != "${CPUS[0]}" ]; then selection=(-L "$TAIHRI_KERNEL_PATH_AREAS" -E "$TAIHRI_OTHER_PATH_EXCLUDE"); fi
   if ! ctest --test-dir "$BUILD" --output-on-failure -j2 --timeout "$TEST_TIMEOUT" "${selection[@]}"; then
     failed+=("$cpu")
   fi

@@ -3,8 +3,8 @@
 # it), then once on an emulated Haswell (AVX2, no AVX-512) under qemu-x86_64, where the dispatcher
 # must pick avx2 by itself. The best path is not forced: the plain native suite already runs it.
 #
-# For time, the forced runs leave out the test areas that never call a kernel
-# (TAIHRI_ISA_TEST_EXCLUDE, a ctest label regex; scripts/test-selection.sh) and the serve soak.
+# For time, the forced runs take the test areas that check the kernel path (TAIHRI_ISA_TEST_AREAS,
+# a ctest label regex; scripts/test-selection.sh).
 # qemu emulates AVX2 through helper calls, tens of times slower than the host, so the Haswell run
 # takes the areas that run kernels in-process (TAIHRI_HASWELL_AREAS): every dispatched kernel against its generic twin, the quantized and
 # f32 forward passes and whole Session requests, all on the path the dispatcher picked (about
@@ -14,7 +14,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
 source scripts/test-selection.sh
-EXCLUDE="${TAIHRI_ISA_TEST_EXCLUDE:-$TAIHRI_KERNEL_FREE_AREAS}"
+AREAS="${TAIHRI_ISA_TEST_AREAS:-$TAIHRI_KERNEL_PATH_AREAS}"
 HASWELL_AREAS="${TAIHRI_HASWELL_AREAS:-kernels quant forward session}"
 HASWELL_TEST_TIMEOUT="${TAIHRI_HASWELL_TEST_TIMEOUT:-600}"
 
@@ -54,7 +54,7 @@ for isa in $supported; do
   [ "$isa" = "$best" ] && continue
   phase "ctest with TAIHRI_ISA=$isa"
   TAIHRI_ISA="$isa" "$BUILD/bin/taihri" cpu | sed -n '/^kernels:/,$p'
-  if ! TAIHRI_ISA="$isa" ctest --test-dir "$BUILD" --output-on-failure -j2 -LE "$EXCLUDE" -E "$TAIHRI_SOAK_TESTS" --no-tests=error; then
+  if ! TAIHRI_ISA="$isa" ctest --test-dir "$BUILD" --output-on-failure -j2 -L "$AREAS" -E "$TAIHRI_OTHER_PATH_EXCLUDE" --no-tests=error; then
     failed+=("$isa")
   fi
   phase_done "TAIHRI_ISA=$isa"
