@@ -11,7 +11,7 @@ shift || true
 BUILD="${TAIHRI_FUZZ_BUILD:-build-fuzz}"
 bash scripts/setup.sh
 SHARED="${TAIHRI_SHARED_DIR:-$(pwd)/../shared}"
-cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DTAIHRI_BUILD_FUZZ=ON \
   -DTAIHRI_BUILD_TESTS=OFF -DTAIHRI_BUILD_BENCH=OFF -DTAIHRI_SANITIZE=address,undefined \
   -DTAIHRI_WERROR=ON -DTAIHRI_SHARED_DIR="$SHARED" >/dev/null
