@@ -5,6 +5,7 @@
 #include <limits>
 #include <set>
 
+#include "runtime/taihri/json_io.h"
 #include "taihri/geometry.h"
 #include "taihri/keypoints.h"
 #include "taihri/robot_frame.h"
@@ -128,13 +129,10 @@ Json parse_json_bounded(std::string_view text, int max_depth) {
   };
   try {
     return Json::parse(text.begin(), text.end(), depth_guard);
-  } catch (const Json::parse_error& e) {
-    // nlohmann's message starts with "[json.exception.parse_error.101] "; the rest names the place.
-    std::string message = e.what();
-    if (auto close = message.find("] "); message.rfind("[json.exception", 0) == 0 && close != std::string::npos) {
-      message = message.substr(close + 2);
-    }
-    throw RequestError("invalid_json", "the request is not valid JSON: " + message);
+  } catch (const Json::exception& e) {
+    // Not only parse_error: a number beyond double's range (1e999) is an out_of_range, which
+    // escaped here and ended a --stream process (request_json_fuzzer).
+    throw RequestError("invalid_json", "the request is not valid JSON: " + json_io::parser_detail(e));
   }
 }
 

@@ -157,6 +157,14 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
     r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(last), '\n')) + 1,
               "not a readable calibration file: it ends inside a tag, after '='");
   }
+  // OpenCV 4.6's YAML reader never returns from a "%YAML" directive after the first line when a
+  // line starting "----" follows ("%YAML:1.0\n---%YAML:1.0\n----\n", found by
+  // fuzz/camera_info_fuzzer); a calibration file has one directive, on its first line.
+  if (const size_t directive = storage_text.find("%YAML", 1); directive != std::string::npos) {
+    r.fail_at(int(std::count(storage_text.begin(), storage_text.begin() + std::ptrdiff_t(directive), '\n')) + 1 -
+                  line_shift,
+              "a second %YAML directive; a calibration file has one, on its first line");
+  }
   cv::FileStorage fs;
   try {
     fs.open(storage_text, cv::FileStorage::READ | cv::FileStorage::MEMORY);

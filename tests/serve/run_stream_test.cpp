@@ -37,7 +37,10 @@ TEST(RunStream, AnswersEveryLineInOrderAndSurvivesBadOnes) {
   both_images["image"] = demo_frame(0);
   both_images["id"] = "both";
   const std::vector<std::string> input = {
-      by_path.dump(), "{not json", unknown_joint.dump(), "", missing_file.dump(), "[1]", both_images.dump(), by_bytes.dump()};
+      by_path.dump(), "{not json", unknown_joint.dump(), "", missing_file.dump(), "[1]", both_images.dump(),
+      // A number beyond double's range is nlohmann's out_of_range, which once ended the process
+      // (fuzz/corpus/request_json_fuzzer/number-overflow-crash.json).
+      R"({"intrinsics": {"fx": 1e999, "cx": 320, "cy": 240}, "prompt": "hi"})", by_bytes.dump()};
   {
     std::ofstream in(dir / "in.jsonl");
     for (const auto& line : input) in << line << "\n";
@@ -48,7 +51,7 @@ TEST(RunStream, AnswersEveryLineInOrderAndSurvivesBadOnes) {
   const int status = std::system(cmd.c_str());
   EXPECT_NE(status, 0);  // some lines failed, as in batch mode
   const auto out = lines_of(read_file((dir / "out.jsonl").string()));
-  ASSERT_EQ(out.size(), 7u) << read_file((dir / "err.txt").string());  // the blank line is no request
+  ASSERT_EQ(out.size(), 8u) << read_file((dir / "err.txt").string());  // the blank line is no request
 
   Json first = Json::parse(out[0]);
   EXPECT_EQ(first["id"], "first");
@@ -68,8 +71,9 @@ TEST(RunStream, AnswersEveryLineInOrderAndSurvivesBadOnes) {
   expect_error(3, "missing", "invalid_image", "nowhere.png");
   expect_error(4, nullptr, "invalid_request", "object");
   expect_error(5, "both", "invalid_request", "exactly one of image");
+  expect_error(6, nullptr, "invalid_json", "number overflow");
 
-  Json last = Json::parse(out[6]);
+  Json last = Json::parse(out[7]);
   EXPECT_EQ(last["id"], 2);
   EXPECT_EQ(comparable(last), comparable(run_cli_json(demo_frame(1), by_bytes)));
   std::filesystem::remove_all(dir);
