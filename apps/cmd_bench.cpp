@@ -257,6 +257,13 @@ nlohmann::ordered_json bench_answers(const std::string& model, int threads, taih
   return rows;
 }
 
+// --threads and --kv-cache; bench prints every stage itself, so --verbose has nothing to add.
+std::vector<taihri::app::FlagSpec> bench_session_flags() {
+  std::vector<taihri::app::FlagSpec> flags = taihri::app::session_flag_specs();
+  std::erase_if(flags, [](const taihri::app::FlagSpec& f) { return f.name == "verbose"; });
+  return flags;
+}
+
 const taihri::app::CommandSpec kBenchSpec{
     "--model M [--image-size WxH | --camera WxH --fx F | --camera-info FILE | --no-image]\n"
     "    [--prompt-tokens N] [--gen-tokens N] [--answers] [--questions N] [--json OUT] [flags]",
@@ -279,7 +286,7 @@ const taihri::app::CommandSpec kBenchSpec{
             {"questions", "N", "also time N (2..64) questions on one encoded frame"},
             {"json", "OUT", "write the report as JSON there (-: standard output, instead of the table)"},
         },
-        taihri::app::session_flag_specs()),
+        bench_session_flags()),
     {},
     0,
     "The table gives each stage's time and rate; ttft is vision + prefill (the first answer token) and\n"
@@ -292,7 +299,6 @@ int run_bench(const taihri::app::Flags& flags) {
   if (flags.has("camera") + flags.has("image-size") + flags.has("camera-info") + flags.has("no-image") > 1) {
     throw taihri::Error("give one of --image-size, --camera, --camera-info and --no-image");
   }
-  if (flags.has("verbose")) throw taihri::Error("--verbose does not apply to bench: its report has every stage");
   const long long threads = flags.get_int("threads", 0);
   if (threads < 0 || threads > 256) throw taihri::Error("--threads must be 0..256");
   const long long questions = flags.get_int("questions", 0);
