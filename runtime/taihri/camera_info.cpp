@@ -157,13 +157,18 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
     r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(last), '\n')) + 1,
               "not a readable calibration file: it ends inside a tag, after '='");
   }
-  // OpenCV 4.6's YAML reader never returns from a "%YAML" directive after the first line when a
-  // line starting "----" follows ("%YAML:1.0\n---%YAML:1.0\n----\n", found by
-  // fuzz/camera_info_fuzzer); a calibration file has one directive, on its first line.
-  if (const size_t directive = storage_text.find("%YAML", 1); directive != std::string::npos) {
-    r.fail_at(int(std::count(storage_text.begin(), storage_text.begin() + std::ptrdiff_t(directive), '\n')) + 1 -
-                  line_shift,
-              "a second %YAML directive; a calibration file has one, on its first line");
+  // OpenCV 4.6's YAML reader never returns when a "---" document marker carries text on its line
+  // and a line starting "----" follows ("%YAML:1.0\n---%YAML:1.0\n----\n", "---ab:c\n----",
+  // found by fuzz/camera_info_fuzzer); in a calibration file the marker stands alone.
+  int line_number = 1 - line_shift;
+  for (size_t start = 0; start < storage_text.size(); ++line_number) {
+    size_t end = storage_text.find('\n', start);
+    if (end == std::string::npos) end = storage_text.size();
+    const std::string_view line = std::string_view(storage_text).substr(start, end - start);
+    if (line.substr(0, 3) == "---" && !trim_front(line.substr(3)).empty()) {
+      r.fail_at(line_number, "text after the '---' document marker; it stands alone on its line");
+    }
+    start = end + 1;
   }
   cv::FileStorage fs;
   try {

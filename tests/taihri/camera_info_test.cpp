@@ -169,9 +169,11 @@ TEST(CameraInfo, BadFilesNameTheFileTheLineAndWhatWasExpected) {
       // number beyond double's range as out_of_range, which escaped as an uncaught exception.
       {"{\"fx\": 612.5, \"cx\": -1e308981.75, \"cy\": 242.5}", "cam: malformed JSON"},
       {"{\"fx\": 500, \"cx\": 320}", "'cy' is missing"},
-      // Found by fuzz/camera_info_fuzzer (corpus: second-yaml-directive-hang.yml): OpenCV's YAML
-      // reader looped for ever on a second directive followed by a "----" line.
-      {"%YAML:1.0\n---%YAML:1.0\n----\nimage_width: 640\n", "cam:2: a second %YAML directive"},
+      // Found by fuzz/camera_info_fuzzer (corpus: marker-with-text-hang*.yml): OpenCV's YAML reader
+      // looped for ever on a "---" line carrying text followed by a "----" line.
+      {"%YAML:1.0\n---%YAML:1.0\n----\nimage_width: 640\n", "cam:2: text after the '---' document marker"},
+      {"%YAML:1.0\n---ab:c\n----\na: 1\n", "cam:2: text after the '---' document marker"},
+      {"image_width: 640\n---ab:c\n----\n", "cam:2: text after the '---' document marker"},
       {"{\"fx\": 500,\n \"fz\": 1, \"cx\": 320, \"cy\": 240}", "cam:2: unknown field 'fz'"},
       {"{\"fx\": \"500\", \"cx\": 320, \"cy\": 240}", "'fx' must be a number"},
       {"{\"fx\": -500, \"cx\": 320, \"cy\": 240}", "cam: "},
