@@ -4,6 +4,7 @@
 # (fuzz/corpus/<target>) with its dictionary (fuzz/<target>.dict) when there is one. Prints a
 # table of executions, exec/s and coverage per target; exits 1 when any target crashed, naming
 # the reproducer. Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (docs/fuzzing.md)
+# Environment: TAIHRI_FUZZ_SEED=N fixes libFuzzer's seed (.ci/run: 1); TAIHRI_FUZZ_BUILD the build folder.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET="${1:-30}"
@@ -36,6 +37,7 @@ for target in "${targets[@]}"; do
   args=("$work/corpus" -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2560 -timeout=25
         -print_final_stats=1 -artifact_prefix="$work/artifacts/")
   if [ -f "fuzz/$target.dict" ]; then args+=(-dict="fuzz/$target.dict"); fi
+  if [ -n "${TAIHRI_FUZZ_SEED:-}" ]; then args+=(-seed="$TAIHRI_FUZZ_SEED"); fi
   status=0
   "$BUILD/fuzz/$target" "${args[@]}" >"$work/log" 2>&1 || status=$?
   stat() { sed -n "s/^stat::$1: *//p" "$work/log" | tail -1; }

@@ -148,9 +148,18 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
   // cv::FileStorage takes the text as a C string, so a NUL byte would silently end the file
   // there; and OpenCV 4.6's XML reader dereferences a null pointer when the text ends just after
   // an attribute's '=' (found by fuzz/camera_info_fuzzer).
-  if (const size_t nul = text.find('\0'); nul != std::string_view::npos) {
-    r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(nul), '\n')) + 1,
-              "holds a NUL byte (a calibration file is text)");
+  // Control bytes and bytes that never occur in UTF-8 (0xC0, 0xC1, 0xF5-0xFF) are no text either;
+  // OpenCV 4.6's YAML reader also hung on some (fuzz/camera_info_fuzzer, corpus
+  // binary-bytes-hang.yml).
+  const auto not_text = [](char c) {
+    const auto b = static_cast<unsigned char>(c);
+    return (b < 0x20 && b != '\t' && b != '\n' && b != '\r') || b == 0x7F || b == 0xC0 || b == 0xC1 || b >= 0xF5;
+  };
+  if (const auto bad = std::find_if(text.begin(), text.end(), not_text); bad != text.end()) {
+    char byte[8];
+    std::snprintf(byte, sizeof byte, "0x%02X", unsigned(static_cast<unsigned char>(*bad)));
+    r.fail_at(int(std::count(text.begin(), bad, '\n')) + 1,
+              std::string("holds the byte ") + byte + " (a calibration file is text)");
   }
   const size_t last = text.find_last_not_of(" \t\r\n");
   if (format == CameraInfoFormat::kOpenCv && last != std::string_view::npos && text[last] == '=') {

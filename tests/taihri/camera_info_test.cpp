@@ -194,8 +194,10 @@ TEST(CameraInfo, BadFilesNameTheFileTheLineAndWhatWasExpected) {
       // cutting the C string OpenCV reads short.
       {"<?xml version=", "cam:1: not a readable calibration file: it ends inside a tag"},
       {"<?xml version=\"1.0\"?>\n<opencv_storage>\n<a b=\n\n", "cam:3: not a readable"},
-      {std::string("<?xml version=\0\0<opencv_storage>\n", 33), "cam:1: holds a NUL byte"},
-      {std::string("width: 640\nK: [1, 0, 2, 0, 1, 2, 0, 0, 1]\0\n", 43), "cam:2: holds a NUL byte"},
+      {std::string("<?xml version=\0\0<opencv_storage>\n", 33), "cam:1: holds the byte 0x00"},
+      {std::string("width: 640\nK: [1, 0, 2, 0, 1, 2, 0, 0, 1]\0\n", 43), "cam:2: holds the byte 0x00"},
+      {"%YAML:1.0\nimage_width: 640\n   --v-\xff\xffmatrix\n", "cam:3: holds the byte 0xFF"},
+      {"width: 640\nK: [1, 0, 2, 0, 1, 2, 0, 0, 1]\x01\n", "cam:2: holds the byte 0x01"},
       // Found by fuzz/camera_info_fuzzer (corpus: yaml-empty-nested-key-crash.yaml): OpenCV's YAML
       // reader threw std::length_error, not cv::Exception, for an empty key in a nested map.
       {"K: [1, 0, 2, 0, 1, 2, 0, 0, 1]\nroi:\n  x: 0\n  : 0\n", "cam: not a readable calibration file"},
