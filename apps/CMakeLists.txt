@@ -20,7 +20,7 @@ target_link_libraries(taihri_overlay PUBLIC taihri_session taihri_opencv_imgproc
 
 add_executable(taihri main.cpp flags.cpp camera_source.cpp run_frames.cpp video_frames.cpp progress.cpp request_json.cpp run_stream.cpp
                cmd_run.cpp cmd_parse.cpp cmd_eval.cpp cmd_align.cpp cmd_inspect.cpp cmd_convert.cpp
-               cmd_bench.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
+               cmd_bench.cpp bench_profile.cpp cmd_cpu.cpp cmd_make_random.cpp cmd_tokenize.cpp cmd_preprocess.cpp
                cmd_verify_fixture.cpp cmd_serve.cpp
                serve/deadline_stream.cpp serve/image_bytes.cpp serve/metrics.cpp serve/server.cpp
                serve/session_pool.cpp ${CMAKE_CURRENT_BINARY_DIR}/debug_page.cpp)

@@ -19,10 +19,12 @@
 #include <string>
 #include <vector>
 
+#include "apps/bench_profile.h"
 #include "apps/command.h"
 #include "apps/flags.h"
 #include "bench/roofline/roofline.h"
 #include "kernels/dispatch.h"
+#include "kernels/profile.h"
 #include "kernels/thread_pool.h"
 #include "runtime/decode/generate.h"
 #include "runtime/decode/sampling.h"
@@ -105,6 +107,55 @@ RealRequest real_request_tokens(const taihri::ModelFile& file) {
   return real;
 }
 
+// The peak of the instruction the products use (vpdpbusd, sdot, FMA: bench/roofline), on the
+// session's threads, timed in bursts beside the stages it is compared with: this host's peak
+// drifts with the load of its neighbours, as its bandwidth does.
+class PeakMeter {
+ public:
+  PeakMeter(taihri::kernels::WeightFormat format, taihri::kernels::ThreadPool* pool)
+      : isa_(taihri::kernels::active_isa()), format_(format), pool_(pool) {
+    double ops = 0;
+    const double s = taihri::roofline::time_peak(isa_, format_, pool_, kCalibrationIterations, &ops);
+    iterations_ = s > 0 ? int64_t(double(kCalibrationIterations) * kBurstSeconds / s) : 0;
+  }
+  // One burst of about kBurstSeconds.
+  void burst() {
+    if (iterations_ == 0) return;
+    double ops = 0;
+    seconds_ += taihri::roofline::time_peak(isa_, format_, pool_, iterations_, &ops);
+    ops_ += ops;
+  }
+  double gops() const { return seconds_ > 0 ? ops_ * 1e-9 / seconds_ : 0; }
+  const char* instruction() const { return taihri::roofline::peak_instruction(isa_, format_); }
+
+ private:
+  static constexpr int64_t kCalibrationIterations = 1'000'000;
+  static constexpr double kBurstSeconds = 0.1;
+  taihri::kernels::Isa isa_;
+  taihri::kernels::WeightFormat format_;
+  taihri::kernels::ThreadPool* pool_;
+  int64_t iterations_ = 0;
+  double seconds_ = 0, ops_ = 0;
+};
+
+// The format the encoder's products run in (its first qkv weight): q8_0 and q4_0 share the
+// int8 peak, f32 and bf16 models have their own.
+taihri::kernels::WeightFormat product_format(const taihri::Weights& weights) {
+  const taihri::VisionTensors tensors = taihri::vision_tensors(weights.config().vision);
+  const taihri::kernels::PackedWeight* packed = weights.find_packed(tensors.blocks.at(0).qkv.weight.name);
+  return packed ? packed->format() : taihri::kernels::WeightFormat::F32;
+}
+
+// Runs `stage` with the stage profile reset and on, and returns its operations.
+template <class Fn>
+double counted_ops(Fn&& stage) {
+  taihri::profile::reset();
+  taihri::profile::set_enabled(true);
+  stage();
+  taihri::profile::set_enabled(false);
+  return taihri::app::profiled_ops();
+}
+
 // llama-bench's kind of table: one row per stage with its time and rate.
 void print_table(const nlohmann::ordered_json& r) {
   const std::string isa = r["isa"].get<std::string>();
@@ -137,6 +188,10 @@ void print_table(const nlohmann::ordered_json& r) {
   std::printf("\nread bandwidth %.1f GB/s (best %.1f); decode roofline %.1f tok/s, reached %.0f%%\n",
               r["read_bw_gbs"].get<double>(), r["read_bw_best_gbs"].get<double>(),
               r["decode_roofline_tok_s"].get<double>(), 100 * r["decode_roofline_share"].get<double>());
+  std::printf("peak %.0f GOP/s (%s); vision %.1f GOP at %.0f%% of it, prefill %.1f GOP at %.0f%%\n",
+              r["peak_gops"].get<double>(), r["peak_instruction"].get<std::string>().c_str(),
+              r["vision_gop"].get<double>(), 100 * r["vision_peak_share"].get<double>(),
+              r["prefill_gop"].get<double>(), 100 * r["prefill_peak_share"].get<double>());
 }
 
 // A random RGB frame whose focal unification keeps its size (fx = the unified focal), for the
@@ -284,6 +339,9 @@ const taihri::app::CommandSpec kBenchSpec{
             {"answers", "",
              "also time whole requests through the session (three and six joints) per decoder mode"},
             {"questions", "N", "also time N (2..64) questions on one encoded frame"},
+            {"profile", "",
+             "also run the vision encoder and the prefill once more with the stage profile on and\n"
+             "print each stage's time, operations and rate (docs/performance.md)"},
             {"json", "OUT", "write the report as JSON there (-: standard output, instead of the table)"},
         },
         bench_session_flags()),
@@ -316,6 +374,9 @@ int run_bench(const taihri::app::Flags& flags) {
   text.set_thread_pool(&pool);
   const double load_ms = ms_since(load_start);
   const taihri::ModelConfig& config = file.config();
+  PeakMeter peak(product_format(weights), &pool);
+  const bool profiled = flags.has("profile");
+  nlohmann::ordered_json profile_report;
   const RealRequest real = real_request_tokens(file);
   const long long prompt_tokens = flags.get_int("prompt-tokens", real.prompt_text_tokens);
   const long long gen_tokens = flags.get_int("gen-tokens", real.answer_tokens);
@@ -323,7 +384,7 @@ int run_bench(const taihri::app::Flags& flags) {
   if (gen_tokens < 1 || gen_tokens > 4096) throw taihri::Error("--gen-tokens must be 1..4096");
 
   std::mt19937 rng(1);
-  double vision_ms = 0, vision_first_ms = 0;
+  double vision_ms = 0, vision_first_ms = 0, vision_ops = 0;
   taihri::VisionFeatures image;
   std::vector<taihri::PatchGrid> grids;
   std::optional<taihri::ImageSize> input_size;
@@ -351,14 +412,26 @@ int run_bench(const taihri::app::Flags& flags) {
     std::uniform_real_distribution<float> pixel(-1.0f, 1.0f);
     std::vector<float> pixels(size_t(grids[0].patches() * vision.patch_dim()));
     for (float& p : pixels) p = pixel(rng);
-    // The first encode also grows the encoder's buffers (page faults); the second is what every
-    // later request of a session pays.
+    // The first encode also grows the encoder's buffers (page faults) and counts the
+    // operations; the second, between two bursts of the peak loop, is what every later request
+    // of a session pays.
     Clock::time_point start = Clock::now();
-    image = vision.encode(pixels.data(), grids[0].patches(), grids);
+    vision_ops = counted_ops([&] { image = vision.encode(pixels.data(), grids[0].patches(), grids); });
     vision_first_ms = ms_since(start);
+    peak.burst();
     start = Clock::now();
     image = vision.encode(pixels.data(), grids[0].patches(), grids);
     vision_ms = ms_since(start);
+    peak.burst();
+    if (profiled) {
+      taihri::profile::reset();
+      taihri::profile::set_enabled(true);
+      start = Clock::now();
+      image = vision.encode(pixels.data(), grids[0].patches(), grids);
+      const double ms = ms_since(start);
+      taihri::profile::set_enabled(false);
+      profile_report["vision"] = taihri::app::stage_profile(ms, peak.gops());
+    }
   }
 
   // The prompt: the image's pads, then random ordinary text tokens.
@@ -371,12 +444,26 @@ int run_bench(const taihri::app::Flags& flags) {
   // cache is sized once for the prompt and the generated tokens, as Session::run does.
   text.reserve(int64_t(ids.size()) + gen_tokens);
   Clock::time_point prefill_start = Clock::now();
-  std::vector<float> logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
+  std::vector<float> logits;
+  const double prefill_ops =
+      counted_ops([&] { logits = text.prefill(ids, image.tokens ? &image : nullptr, rope); });
   const double prefill_first_ms = ms_since(prefill_start);
   text.truncate(0);
+  peak.burst();
   prefill_start = Clock::now();
   logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
   const double prefill_ms = ms_since(prefill_start);
+  peak.burst();
+  if (profiled) {
+    text.truncate(0);
+    taihri::profile::reset();
+    taihri::profile::set_enabled(true);
+    prefill_start = Clock::now();
+    logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
+    const double ms = ms_since(prefill_start);
+    taihri::profile::set_enabled(false);
+    profile_report["prefill"] = taihri::app::stage_profile(ms, peak.gops());
+  }
 
   // And for decode: the first run writes cache rows no pass has touched (page faults, 8-15 us
   // each on this project's VM); the second, over the same tokens, is a later request's. A run
@@ -440,6 +527,14 @@ int run_bench(const taihri::app::Flags& flags) {
   report["decode_alternated_tok_s"] = decode_alternated_tok_s;
   report["decode_roofline_share"] = decode_alternated_tok_s / roofline_tok_s;
   report["file_mb"] = double(file.file_size()) / 1e6;
+  report["vision_gop"] = vision_ops * 1e-9;
+  report["prefill_gop"] = prefill_ops * 1e-9;
+  report["peak_gops"] = peak.gops();
+  report["peak_instruction"] = peak.instruction();
+  const auto peak_share = [&](double ops, double ms) { return ms > 0 && peak.gops() > 0 ? ops * 1e-9 / (ms / 1e3) / peak.gops() : 0.0; };
+  report["vision_peak_share"] = peak_share(vision_ops, vision_ms);
+  report["prefill_peak_share"] = peak_share(prefill_ops, prefill_ms);
+  if (profiled) report["profile"] = profile_report;
   if (flags.has("answers")) {
     report["answers"] = bench_answers(file.path(), int(threads), text.kv_cache_type(),
                                       input_size.value_or(kDefaultFrame),
@@ -450,7 +545,13 @@ int run_bench(const taihri::app::Flags& flags) {
                                           input_size.value_or(kDefaultFrame),
                                           config.task.unified_focal, int(questions));
   }
-  if (json_path != "-") print_table(report);
+  if (json_path != "-") {
+    print_table(report);
+    if (profiled && profile_report.contains("vision")) {
+      taihri::app::print_stage_profile("vision encoder", profile_report["vision"]);
+    }
+    if (profiled) taihri::app::print_stage_profile("prefill", profile_report["prefill"]);
+  }
   if (!json_path.empty()) taihri::app::write_output(json_path, report.dump(2) + "\n");
   return 0;
 }

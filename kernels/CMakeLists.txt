@@ -20,6 +20,7 @@ taihri_isa_sources(kernel_sources
   ops__avx2.cpp
   ops__avx512.cpp
   ops__neon.cpp
+  profile.cpp
   thread_pool.cpp)
 taihri_library(taihri_kernels ${kernel_sources})
 target_link_libraries(taihri_kernels PUBLIC Threads::Threads $<BUILD_INTERFACE:xsimd>)

@@ -1,11 +1,13 @@
 #include "kernels/attention_q8.h"
 
 #include <algorithm>
+#include <chrono>
 #include <vector>
 
 #include "kernels/formats.h"
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
+#include "kernels/profile.h"
 
 namespace taihri::kernels {
 namespace {
@@ -36,6 +38,37 @@ PackedWeight pack_q8(const float* src, int64_t stride, int64_t n, int64_t cols, 
   return PackedWeight::view(WeightFormat::Q8_0, n, cols, packed.data(), bytes);
 }
 
+// Thread-seconds of each part of the attention, for the stage profile: a clock read between
+// parts only when the profile is on, handed to the profile once per call.
+class PartClock {
+ public:
+  PartClock() : on_(profile::enabled()) {
+    if (on_) last_ = std::chrono::steady_clock::now();
+  }
+  ~PartClock() {
+    for (int i = 0; i < used_; ++i) profile::add_part_seconds(names_[i], seconds_[i]);
+  }
+  PartClock(const PartClock&) = delete;
+  PartClock& operator=(const PartClock&) = delete;
+  void lap(const char* part) {
+    if (!on_) return;
+    const auto now = std::chrono::steady_clock::now();
+    int i = 0;
+    while (i < used_ && names_[i] != part) ++i;
+    if (i == used_) names_[used_++] = part;
+    seconds_[i] += std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  static constexpr int kParts = 6;
+  bool on_;
+  int used_ = 0;
+  const char* names_[kParts] = {};
+  double seconds_[kParts] = {};
+  std::chrono::steady_clock::time_point last_;
+};
+
 struct Scratch {
   std::vector<float> plain, vt, rows, scores, out;
   std::vector<BlockQ8_0> blocks;
@@ -54,6 +87,7 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
     return;
   }
   thread_local Scratch s;
+  PartClock clock;
   // Keys as the weight of the score product ([n_k, hd]), values transposed as the weight of the
   // value product ([hd, n_k]: a scale per dimension and block of 32 keys).
   const PackedWeight kw = pack_q8(k, kv_stride, n_k, hd, s.plain, s.weight_rows, s.blocks, s.k_packed);
@@ -62,6 +96,7 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
     for (int64_t d = 0; d < hd; ++d) s.vt[size_t(d * n_k + j)] = v[j * kv_stride + d];
   }
   const PackedWeight vw = pack_q8(s.vt.data(), n_k, hd, n_k, s.plain, s.weight_rows, s.blocks, s.v_packed);
+  clock.lap("attention: pack keys and values (q8_0)");
   s.rows.resize(size_t(kQueryRows * hd));
   s.scores.resize(size_t(kQueryRows * n_k));
   s.out.resize(size_t(kQueryRows * hd));
@@ -72,11 +107,16 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
       for (int64_t d = 0; d < hd; ++d) s.rows[size_t(r * hd + d)] = qr[d] * scale;
     }
     s.q_rows.quantize(s.rows.data(), rows, hd);
+    clock.lap("attention: scale and quantize queries");
     matmul(s.q_rows, kw, s.scores.data());  // [rows, n_k]
+    clock.lap("attention: score product");
     for (int64_t r = 0; r < rows; ++r) softmax(s.scores.data() + r * n_k, n_k);
+    clock.lap("attention: softmax");
     s.probs.quantize(s.scores.data(), rows, n_k);
+    clock.lap("attention: quantize probabilities");
     matmul(s.probs, vw, s.out.data());  // [rows, hd]
     for (int64_t r = 0; r < rows; ++r) std::copy_n(s.out.data() + r * hd, hd, out + (i0 + r) * out_stride);
+    clock.lap("attention: value product");
   }
 }
 

@@ -1,11 +1,13 @@
 #include "kernels/thread_pool.h"
 
 #include <algorithm>
+#include <chrono>
 #include <fstream>
 #include <set>
 #include <string>
 #include <utility>
 
+#include "kernels/profile.h"
 #include "taihri/error.h"
 
 namespace taihri::kernels {
@@ -69,7 +71,15 @@ void ThreadPool::work_on(uint32_t generation) {
     // for run() to rethrow, and the task still counts as done so that run() can return.
     if (!failed_.load(std::memory_order_relaxed)) {
       try {
-        job_fn_(job_ctx_, task);
+        if (job_profiled_) {
+          const auto start = std::chrono::steady_clock::now();
+          job_fn_(job_ctx_, task);
+          task_ns_.fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                 std::chrono::steady_clock::now() - start).count(),
+                             std::memory_order_relaxed);
+        } else {
+          job_fn_(job_ctx_, task);
+        }
       } catch (...) {
         std::lock_guard lock(error_mu_);
         if (!error_) error_ = std::current_exception();
@@ -119,6 +129,9 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
   job_n_.store(n, std::memory_order_release);
   done_.store(0, std::memory_order_relaxed);
   failed_.store(false, std::memory_order_relaxed);
+  job_profiled_ = profile::enabled();
+  task_ns_.store(0, std::memory_order_relaxed);
+  const auto job_start = std::chrono::steady_clock::now();
   claim_.store(uint64_t(generation) << 32, std::memory_order_release);
   generation_.store(generation, std::memory_order_release);
   generation_.notify_all();
@@ -128,6 +141,10 @@ void ThreadPool::run(int64_t n, TaskFn fn, void* ctx) {
   for (int spin = 0; done_.load(std::memory_order_acquire) != n; ++spin) {
     if (spin < kSpinIterations) cpu_relax();
     else std::this_thread::yield();
+  }
+  if (job_profiled_) {
+    profile::add_pool_job(std::chrono::duration<double>(std::chrono::steady_clock::now() - job_start).count(),
+                          double(task_ns_.load(std::memory_order_relaxed)) * 1e-9, size());
   }
   // Every task has counted itself done, so no thread touches error_ any more.
   if (failed_.load(std::memory_order_relaxed)) std::rethrow_exception(std::exchange(error_, nullptr));

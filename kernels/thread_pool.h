@@ -58,6 +58,9 @@ class ThreadPool {
   std::atomic<int64_t> done_{0};
   // The first exception a task of the job threw; failed_ tells the others to skip their tasks.
   std::atomic<bool> failed_{false};
+  // With the stage profile on (kernels/profile.h), the job's task nanoseconds over all threads.
+  bool job_profiled_ = false;
+  std::atomic<int64_t> task_ns_{0};
   std::mutex error_mu_;
   std::exception_ptr error_;
   std::atomic<uint32_t> generation_{0};

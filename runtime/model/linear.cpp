@@ -4,9 +4,17 @@
 #include <vector>
 
 #include "kernels/ops.h"
+#include "kernels/profile.h"
+#include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
 namespace taihri {
+namespace {
+
+// For the stage profile: a multiply-add counts as two operations.
+void count_product(int64_t rows, int64_t out, int64_t in) { profile::add_ops(2.0 * double(rows) * double(out) * double(in)); }
+
+}  // namespace
 
 void LinearInput::set(const float* x, int64_t rows, int64_t cols) {
   x_ = x;
@@ -17,6 +25,7 @@ void LinearInput::set(const float* x, int64_t rows, int64_t cols) {
 
 const kernels::QuantizedActivations& LinearInput::quantized(kernels::ThreadPool* pool) {
   if (!quantized_) {
+    const profile::Scope scope("quantize activations");
     q_.quantize(x_, rows_, cols_, pool);
     quantized_ = true;
   }
@@ -54,8 +63,20 @@ void Linear::run(LinearInput& x, float* y, kernels::ThreadPool* pool,
     throw Error("linear layer reads " + std::to_string(in_) + " columns, its input has " +
                 std::to_string(x.cols()));
   }
+  count_product(x.rows(), out_, in_);
   if (!packed()) {
-    kernels::matmul_f32(x.data(), f32_, bias_, y, x.rows(), out_, in_);
+    // Every output of the reference product is one dot product, so rows split over the pool
+    // give the same bytes; each share reads the whole weight (the f32 patch embedding of the
+    // q8/q4 schemes: 6 MB), so the shares are few and large.
+    const int64_t rows = x.rows();
+    const int64_t shares = pool ? std::min<int64_t>(rows, 2 * int64_t(pool->size())) : 1;
+    const int64_t per_share = (rows + shares - 1) / std::max<int64_t>(shares, 1);
+    const auto share = [&](int64_t i) {
+      const int64_t r0 = i * per_share, r1 = std::min(rows, r0 + per_share);
+      if (r0 < r1) kernels::matmul_f32(x.data() + r0 * in_, f32_, bias_, y + r0 * out_, r1 - r0, out_, in_);
+    };
+    if (shares > 1) pool->parallel_for(shares, share);
+    else share(0);
     const int64_t n = x.rows() * out_;
     switch (act) {
       case kernels::Activation::None: break;
@@ -104,6 +125,7 @@ void Linear::run_rows(LinearInput& x, std::span<const int32_t> ids, float* y,
     return;
   }
   rows.resize(groups.size() * kGroupRows);
+  count_product(1, int64_t(groups.size()) * kGroupRows, in_);
   if (integer_packed()) kernels::matmul_row_groups(x.quantized(pool), packed_, groups, rows.data(), pool);
   else kernels::matmul_row_groups(x.data(), 1, in_, packed_, groups, rows.data(), pool);
   for (size_t i = 0; i < ids.size(); ++i) {
@@ -128,6 +150,7 @@ void Linear::run_together(LinearInput& x, std::span<const Output> outputs, kerne
   }
   kernels::MatmulOutput products[4];
   for (size_t i = 0; i < outputs.size(); ++i) {
+    count_product(x.rows(), outputs[i].layer->out_, x.cols());
     products[i] = {&outputs[i].layer->packed_, outputs[i].y, {outputs[i].layer->bias_, kernels::Activation::None, nullptr}};
   }
   kernels::matmul_many(x.quantized(pool), std::span(products, outputs.size()), pool);
@@ -144,6 +167,7 @@ void Linear::run_silu_mul(LinearInput& x, const Linear& gate, const Linear& up, 
     throw Error("gate and up layers of different shapes");
   }
   if (fuses_silu_mul(gate, up)) {
+    count_product(2 * x.rows(), gate.out_, x.cols());
     kernels::matmul_silu_mul(x.quantized(pool), gate.packed_, up.packed_, gate.bias_, up.bias_, y, pool);
     return;
   }

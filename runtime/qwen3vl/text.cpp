@@ -7,6 +7,7 @@
 #include <string>
 
 #include "kernels/ops.h"
+#include "kernels/profile.h"
 #include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
@@ -174,6 +175,7 @@ std::span<const float> TextSession::run(std::span<const int64_t> ids, const Visi
     throw Error("sparse logits are for the last token only");
   }
   // Qwen3VLModel.forward: embed_tokens, then masked_scatter of the image embeds at the pads.
+  profile::Scope embed_scope("token embedding + image scatter");
   float* hidden = at_least(buffers_.hidden, n * d);  // [n, hidden]
   std::vector<int64_t>& image_rows = buffers_.image_rows;
   image_rows.clear();
@@ -201,6 +203,7 @@ std::span<const float> TextSession::run(std::span<const int64_t> ids, const Visi
       std::copy_n(image->image_embeds.data() + k * d, d, hidden + image_rows[k] * d);
     }
   }
+  embed_scope.close();
   if (trace) trace->inputs_embeds.assign(hidden, hidden + n * d);
   rope_delta_ = rope.rope_delta;
   return forward(n, rope.positions, image_rows, image, want, trace);
@@ -230,7 +233,11 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   float* k = at_least(buffers_.k, n * kv_dim_);  // [n, kv_heads * head_dim]
   float* v = at_least(buffers_.v, n * kv_dim_);
   const Linear::Output qkv[] = {{&layer.q_proj, q}, {&layer.k_proj, k}, {&layer.v_proj, v}};
-  Linear::run_together(normed, qkv, pool_);
+  {
+    const profile::Scope scope("q, k, v products");
+    Linear::run_together(normed, qkv, pool_);
+  }
+  profile::Scope rotary_scope("q/k norms + rotary embedding");
   kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
     kernels::rmsnorm(q + r0 * q_dim_, layer.q_norm, q + r0 * q_dim_, (r1 - r0) * heads, hd, eps);
     kernels::rmsnorm(k + r0 * kv_dim_, layer.k_norm, k + r0 * kv_dim_, (r1 - r0) * kv_heads, hd, eps);
@@ -244,7 +251,9 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
       }
     }
   });
+  rotary_scope.close();
   const size_t first_head = size_t(index * kv_heads);
+  profile::Scope cache_scope("KV cache write");
   for (int64_t g = 0; g < kv_heads; ++g) {
     const size_t s = first_head + size_t(g);
     if (f16) {
@@ -255,7 +264,11 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
       write_rows(slot(kv_f32_.v, s), past, v + g * hd, kv_dim_, n, hd);
     }
   }
+  cache_scope.close();
   // eager_attention_forward: causal softmax(q·kᵀ · head_dim^-0.5) v, GQA via repeat_kv.
+  profile::Scope attention_scope("attention");
+  // Query i sees past + i + 1 keys, in the score and in the value product.
+  profile::add_ops(4.0 * double(heads) * double(hd) * (double(n) * double(past) + double(n) * double(n + 1) / 2));
   float* attn = at_least(buffers_.attn, n * q_dim_);  // [n, heads * head_dim]
   const float scale = float(std::pow(double(hd), -0.5));
   const int64_t group = heads / kv_heads;
@@ -281,7 +294,9 @@ void TextSession::attention(const Layer& layer, int64_t index, LinearInput& norm
   } else {
     for (int64_t t = 0; t < tasks; ++t) task(t);
   }
+  attention_scope.close();
   buffers_.attn_in.set(attn, n, q_dim_);
+  const profile::Scope scope("attention output product");
   layer.o_proj.run(buffers_.attn_in, out, pool_);
 }
 
@@ -297,7 +312,10 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   float* hidden = b.hidden.data();               // [n, hidden]
   float* cos = at_least(b.cos, n * hd);          // [n, head_dim]
   float* sin = at_least(b.sin, n * hd);
-  mrope_cos_sin(positions, n, hd, config_.rope_theta, config_.mrope_section, cos, sin);
+  {
+    const profile::Scope scope("MRoPE tables");
+    mrope_cos_sin(positions, n, hd, config_.rope_theta, config_.mrope_section, cos, sin);
+  }
   if (trace) {
     trace->rope_cos.assign(cos, cos + n * hd);
     trace->rope_sin.assign(sin, sin + n * hd);
@@ -315,19 +333,32 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   for (size_t l = 0; l < layers_.size(); ++l) {
     const Layer& layer = layers_[l];
     // Qwen3VLTextDecoderLayer: pre-norm attention and SwiGLU MLP, each with a residual.
-    kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
-      kernels::rmsnorm(hidden + r0 * d, layer.input_norm, normed + r0 * d, r1 - r0, d, eps);
-    });
+    {
+      const profile::Scope scope("RMS norm");
+      kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+        kernels::rmsnorm(hidden + r0 * d, layer.input_norm, normed + r0 * d, r1 - r0, d, eps);
+      });
+    }
     b.normed_in.set(normed, n, d);
     attention(layer, int64_t(l), b.normed_in, n, cos, sin, branch);
-    kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
-      kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
-      kernels::rmsnorm(hidden + r0 * d, layer.post_norm, normed + r0 * d, r1 - r0, d, eps);
-    });
+    {
+      const profile::Scope scope("residual add + RMS norm");
+      kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
+        kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
+        kernels::rmsnorm(hidden + r0 * d, layer.post_norm, normed + r0 * d, r1 - r0, d, eps);
+      });
+    }
     b.normed_in.set(normed, n, d);
-    Linear::run_silu_mul(b.normed_in, layer.gate_proj, layer.up_proj, gate, up, pool_);
+    {
+      const profile::Scope scope("gate, up products + SiLU");
+      Linear::run_silu_mul(b.normed_in, layer.gate_proj, layer.up_proj, gate, up, pool_);
+    }
     b.inner_in.set(gate, n, inter);
-    layer.down_proj.run(b.inner_in, branch, pool_);
+    {
+      const profile::Scope scope("down product");
+      layer.down_proj.run(b.inner_in, branch, pool_);
+    }
+    profile::Scope residual_scope("residual add + DeepStack");
     kernels::for_row_chunks(pool_, n, [&](int64_t r0, int64_t r1) {
       kernels::add_inplace(hidden + r0 * d, branch + r0 * d, (r1 - r0) * d);
     });
@@ -343,6 +374,7 @@ std::span<const float> TextSession::forward(int64_t n, std::span<const int64_t> 
   }
   cache_len_ += n;
   if (want.rows == 0 && !trace) return {};
+  const profile::Scope scope("final norm + lm_head");
   // Final norm, then lm_head over the rows (or only the ids) whose logits are wanted.
   const int64_t first = trace ? 0 : n - want.rows;
   kernels::rmsnorm(hidden + first * d, final_norm_, normed + first * d, n - first, d, eps);

@@ -7,6 +7,7 @@
 
 #include "kernels/attention_q8.h"
 #include "kernels/ops.h"
+#include "kernels/profile.h"
 #include "kernels/thread_pool.h"
 #include "taihri/error.h"
 
@@ -130,12 +131,16 @@ void VisionEncoder::run_linear(const Linear& l, LinearInput& in, const float* x,
 }
 
 void VisionEncoder::run_mlp(const Linear& fc1, const Linear& fc2, kernels::Activation act, const float* x,
-                            float* y, int64_t rows) const {
+                            float* y, int64_t rows, const MlpStages& stages) const {
   BlockBuffers& buf = buffers_;
   float* inner = at_least(buf.inner, std::min(rows, kMlpRows) * fc1.out());  // [kMlpRows, fc1.out]
   for (int64_t r0 = 0; r0 < rows; r0 += kMlpRows) {
     const int64_t n = std::min(kMlpRows, rows - r0);
-    run_linear(fc1, buf.normed_in, x + r0 * fc1.in(), inner, n, act);
+    {
+      const profile::Scope scope(stages.fc1);
+      run_linear(fc1, buf.normed_in, x + r0 * fc1.in(), inner, n, act);
+    }
+    const profile::Scope scope(stages.fc2);
     run_linear(fc2, buf.inner_in, inner, y + r0 * fc2.out(), n);
   }
 }
@@ -149,25 +154,34 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   // Qwen3VLVisionBlock: hidden + attn(norm1(hidden)), then hidden + mlp(norm2(hidden)).
   BlockBuffers& buf = buffers_;
   float* normed = at_least(buf.normed, rows * dim);  // [rows, dim]
-  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
-    kernels::layernorm(hidden.data() + r0 * dim, b.norm1.weight, b.norm1.bias, normed + r0 * dim, r1 - r0,
-                       dim, eps);
-  });
+  {
+    const profile::Scope scope("layer norms");
+    kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+      kernels::layernorm(hidden.data() + r0 * dim, b.norm1.weight, b.norm1.bias, normed + r0 * dim, r1 - r0,
+                         dim, eps);
+    });
+  }
   // Qwen3VLVisionAttention: fused qkv, columns [q | k | v], each heads × head_dim.
   float* qkv = at_least(buf.qkv, rows * 3 * dim);  // [rows, 3 * dim]
-  run_linear(b.qkv, buf.normed_in, normed, qkv, rows);
+  {
+    const profile::Scope scope("qkv product");
+    run_linear(b.qkv, buf.normed_in, normed, qkv, rows);
+  }
   // apply_rotary_pos_emb_vision on q and k of every head.
-  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
-    for (int64_t r = r0; r < r1; ++r) {
-      for (int64_t part = 0; part < 2; ++part) {
-        for (int64_t h = 0; h < heads; ++h) {
-          kernels::rope_rotate_half(qkv + r * 3 * dim + part * dim + h * head_dim_,
-                                    cos.data() + r * head_dim_, sin.data() + r * head_dim_,
-                                    head_dim_);
+  {
+    const profile::Scope scope("rotary embedding");
+    kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        for (int64_t part = 0; part < 2; ++part) {
+          for (int64_t h = 0; h < heads; ++h) {
+            kernels::rope_rotate_half(qkv + r * 3 * dim + part * dim + h * head_dim_,
+                                      cos.data() + r * head_dim_, sin.data() + r * head_dim_,
+                                      head_dim_);
+          }
         }
       }
-    }
-  });
+    });
+  }
   // Non-causal attention inside each frame of each image (the cu_seqlens segments).
   float* attn = at_least(buf.attn, rows * dim);  // [rows, heads * head_dim]
   const float scale = float(std::pow(double(head_dim_), -0.5));
@@ -175,6 +189,8 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
   for (const PatchGrid& g : grids) {
     for (int64_t f = 0; f < g.t; ++f) {
       const int64_t len = g.h * g.w;
+      const profile::Scope scope("attention");
+      profile::add_ops(4.0 * double(heads) * double(len) * double(len) * double(head_dim_));
       // Quantized models run the scores and the values as int8 products as well (their
       // Linear layers already round the activations so), f32 models the reference's f32.
       const bool int8 = b.qkv.integer_packed();
@@ -197,15 +213,22 @@ void VisionEncoder::run_block(const Block& b, std::vector<float>& hidden, int64_
     }
   }
   float* projected = at_least(buf.projected, rows * dim);  // [rows, dim]
-  run_linear(b.proj, buf.attn_in, attn, projected, rows);
+  {
+    const profile::Scope scope("attention output product");
+    run_linear(b.proj, buf.attn_in, attn, projected, rows);
+  }
   // Qwen3VLVisionMLP: linear_fc2(act(linear_fc1(x))), on norm2 of the residual sum.
-  kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
-    kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
-    kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
-                       dim, eps);
-  });
-  run_mlp(b.fc1, b.fc2, kernels::Activation::GeluTanh, normed,
-          projected, rows);
+  {
+    const profile::Scope scope("residual add + layer norm");
+    kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
+      kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
+      kernels::layernorm(hidden.data() + r0 * dim, b.norm2.weight, b.norm2.bias, normed + r0 * dim, r1 - r0,
+                         dim, eps);
+    });
+  }
+  run_mlp(b.fc1, b.fc2, kernels::Activation::GeluTanh, normed, projected, rows,
+          {"MLP fc1 + GELU", "MLP fc2"});
+  const profile::Scope scope("residual add");
   kernels::for_row_chunks(pool_, rows, [&](int64_t r0, int64_t r1) {
     kernels::add_inplace(hidden.data() + r0 * dim, projected + r0 * dim, (r1 - r0) * dim);
   });
@@ -221,13 +244,17 @@ std::vector<float> VisionEncoder::run_merger(const Merger& m, const std::vector<
   const float eps = float(config_.layer_norm_eps);
   BlockBuffers& buf = buffers_;
   float* normed = at_least(buf.normed, rows * dim);  // [tokens, merged] == [rows, dim]
-  if (m.postshuffle_norm) {
-    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, tokens, merged, eps);
-  } else {
-    kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, rows, dim, eps);
+  {
+    const profile::Scope scope("merger layer norms");
+    if (m.postshuffle_norm) {
+      kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, tokens, merged, eps);
+    } else {
+      kernels::layernorm(hidden.data(), m.norm.weight, m.norm.bias, normed, rows, dim, eps);
+    }
   }
   std::vector<float> out(size_t(tokens * m.fc2.out()));  // [tokens, out_hidden]
-  run_mlp(m.fc1, m.fc2, kernels::Activation::GeluErf, normed, out.data(), tokens);
+  run_mlp(m.fc1, m.fc2, kernels::Activation::GeluErf, normed, out.data(), tokens,
+          {"merger fc1 + GELU", "merger fc2"});
   return out;
 }
 
@@ -247,8 +274,12 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
   }
   // Qwen3VLVisionPatchEmbed: the Conv3d with kernel = stride is a matmul over each patch row.
   std::vector<float> hidden(size_t(rows * dim));  // [rows, dim]
-  run_linear(patch_embed_, buffers_.input, pixel_values, hidden.data(), rows);
+  {
+    const profile::Scope scope("patch embedding");
+    run_linear(patch_embed_, buffers_.input, pixel_values, hidden.data(), rows);
+  }
   if (trace) trace->patch_embed = hidden;
+  profile::Scope position_scope("position embedding + rotary tables");
 
   // Qwen3VLVisionModel.forward: hidden + fast_pos_embed_interpolate, then rot_pos_emb.
   std::vector<float> pos_embeds;  // [rows, dim]
@@ -270,6 +301,7 @@ VisionFeatures VisionEncoder::encode(const float* pixel_values, int64_t rows,
       sin[size_t(r * head_dim_ + i)] = std::sin(a);
     }
   }
+  position_scope.close();
   if (trace) {
     trace->pos_embeds = std::move(pos_embeds);
     trace->rotary_angles = angles;

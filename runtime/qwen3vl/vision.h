@@ -76,9 +76,14 @@ class VisionEncoder {
 
   void run_linear(const Linear& l, LinearInput& in, const float* x, float* y, int64_t rows,
                   kernels::Activation act = kernels::Activation::None) const;
+  // The stage-profile names of an MLP's two products (kernels/profile.h).
+  struct MlpStages {
+    const char* fc1;
+    const char* fc2;
+  };
   // y [rows, fc2.out] = fc2(act(fc1(x))) for x [rows, fc1.in], in chunks of rows.
   void run_mlp(const Linear& fc1, const Linear& fc2, kernels::Activation act, const float* x, float* y,
-               int64_t rows) const;
+               int64_t rows, const MlpStages& stages) const;
   void run_block(const Block& b, std::vector<float>& hidden, int64_t rows,
                  std::span<const PatchGrid> grids, const std::vector<float>& cos,
                  const std::vector<float>& sin) const;

@@ -8,6 +8,8 @@
 #include <random>
 #include <vector>
 
+#include "kernels/profile.h"
+#include "kernels/thread_pool.h"
 #include "random_model.h"
 #include "runtime/model/weights.h"
 #include "taihri/error.h"
@@ -280,6 +282,53 @@ TEST(VisionEncoder, ImagesAttendOnlyWithinThemselves) {
     EXPECT_EQ(joint.image_embeds[split + i], second.image_embeds[i]);
   }
   EXPECT_THROW(encoder.encode(pixels.data(), a.patches() + 1, {&a, 1}), Error);
+}
+
+// taihri bench's vision_gop and stage table come from the profile: it must count each product
+// of the encoder (tensor table shapes, attention as two products over each frame) and leave the
+// features as they are, as must threading the f32 products.
+TEST(VisionEncoder, ProfileCountsEveryProductAndChangesNothing) {
+  const ModelConfig config = test::tiny_config();
+  const ModelFile file = test::random_model(config, 13);
+  const Weights weights(file);
+  VisionEncoder encoder(weights);
+  const PatchGrid grid{1, 4, 6};
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> pix(-1.0f, 1.0f);
+  std::vector<float> pixels(size_t(grid.patches() * encoder.patch_dim()));
+  for (float& p : pixels) p = pix(rng);
+  // On one thread without the profile, then on a pool (the f32 products split by rows) with it.
+  const VisionFeatures plain = encoder.encode(pixels.data(), grid.patches(), {&grid, 1});
+  kernels::ThreadPool pool(2);
+  encoder.set_thread_pool(&pool);
+  profile::reset();
+  profile::set_enabled(true);
+  const VisionFeatures profiled = encoder.encode(pixels.data(), grid.patches(), {&grid, 1});
+  profile::set_enabled(false);
+  EXPECT_EQ(plain.image_embeds, profiled.image_embeds);
+  EXPECT_EQ(plain.deepstack, profiled.deepstack);
+
+  const VisionTensors t = vision_tensors(config.vision);
+  const double patches = double(grid.patches()), tokens = patches / 4;
+  const auto product = [](double rows, const LinearSpec& l) { return 2 * rows * double(l.out) * double(l.in); };
+  const int64_t head_dim = config.vision.hidden_size / config.vision.num_heads;
+  double expected = product(patches, t.patch_embed);
+  for (const VisionBlockTensors& b : t.blocks) {
+    expected += product(patches, b.qkv) + product(patches, b.proj) + product(patches, b.fc1) + product(patches, b.fc2);
+    expected += 4.0 * double(config.vision.num_heads) * patches * patches * double(head_dim);
+  }
+  for (const MergerTensors* m : {&t.merger, &t.deepstack_mergers[0], &t.deepstack_mergers[1]}) {
+    expected += product(tokens, m->fc1) + product(tokens, m->fc2);
+  }
+  double counted = 0;
+  int64_t attention_calls = 0;
+  for (const profile::Stage& s : profile::stages()) {
+    counted += s.ops;
+    if (s.name == "attention") attention_calls = s.calls;
+  }
+  profile::reset();
+  EXPECT_EQ(counted, expected);
+  EXPECT_EQ(attention_calls, config.vision.depth);
 }
 
 }  // namespace
