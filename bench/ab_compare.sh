@@ -22,7 +22,8 @@
 # the decode share of the roofline against the reads alternated with the decode steps
 # (decode_roofline_share; binaries from before that figure print "-") and against the best-of-4
 # read after the decode (read_bw_best_gbs; for older binaries their own decode_roofline_tok_s,
-# which was that read), peak RSS over file + KV cache, and with --answers the three-joint
+# which was that read), peak RSS over file + KV cache, the vision and prefill shares of the peak
+# measured in the same run (binaries from before those keys print "-"), and with --answers the three-joint
 # request time (jump-forward + sparse head). Needs python3.
 set -euo pipefail
 usage() { awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; }
@@ -105,6 +106,8 @@ def figures(r):
         f["rss_ratio"] = r["peak_rss_mb"] / (r["file_mb"] + r["kv_cache_mb"])
     else:
         f["rss_ratio"] = None
+    f["vision_peak"] = r.get("vision_peak_share") if r.get("image_tokens") else None
+    f["prefill_peak"] = r.get("prefill_peak_share")
     f["answer3_ms"] = None
     for row in r.get("answers", []):
         if row.get("joints") == 3 and row.get("mode") == "jump_forward+sparse_head":
@@ -114,7 +117,8 @@ def figures(r):
 cols = [("load_ms", "load ms", 1), ("vision_ms", "vision ms", 0), ("vision_first_ms", "(first)", 0),
         ("prefill_tok_s", "prefill tok/s", 1), ("decode_tok_s", "decode tok/s", 1),
         ("share_alternated", "share alt", 3), ("share_best", "share best4", 3),
-        ("rss_ratio", "rss/(file+kv)", 3), ("answer3_ms", "3 joints ms", 0)]
+        ("rss_ratio", "rss/(file+kv)", 3), ("vision_peak", "vision peak", 3), ("prefill_peak", "prefill peak", 3),
+        ("answer3_ms", "3 joints ms", 0)]
 
 def cell(v, digits):
     return "-" if v is None else f"{v:,.{digits}f}"

@@ -423,6 +423,33 @@ TEST(TaihriBench, ReportsEveryFigureAndRefusesBadFlags) {
               j["read_bw_gbs"].get<double>() * 1e3 / j["decode_weight_mb"].get<double>(), 1e-6 * j["decode_roofline_tok_s"].get<double>());
   EXPECT_NEAR(j["decode_roofline_share"].get<double>(),
               j["decode_alternated_tok_s"].get<double>() / j["decode_roofline_tok_s"].get<double>(), 1e-9);
+  // The work timed and its share of the peak of the same run (no peak loop on a path without one).
+  EXPECT_GT(j["vision_gop"].get<double>(), 0);
+  EXPECT_GT(j["prefill_gop"].get<double>(), 0);
+  const double peak = j["peak_gops"].get<double>();
+  EXPECT_GE(peak, 0);
+  if (peak > 0) {
+    EXPECT_NEAR(j["vision_peak_share"].get<double>(),
+                j["vision_gop"].get<double>() / (j["vision_ms"].get<double>() / 1e3) / peak, 1e-9);
+    EXPECT_NEAR(j["prefill_peak_share"].get<double>(),
+                j["prefill_gop"].get<double>() * j["prefill_tok_s"].get<double>() / j["prompt_tokens"].get<double>() / peak,
+                1e-6);
+  }
+  // --profile: each stage table adds up to the counted work.
+  const std::string profiled_json = (dir / "profiled.json").string();
+  ASSERT_EQ(bench(model + "--image-size 64x64 --prompt-tokens 8 --gen-tokens 1 --threads 2 --profile --json " +
+                      profiled_json,
+                  dir / "log.txt"),
+            0)
+      << slurp(dir / "log.txt");
+  const nlohmann::json p = nlohmann::json::parse(slurp(profiled_json));
+  for (const char* part : {"vision", "prefill"}) {
+    const nlohmann::json& stages = p["profile"][part]["stages"];
+    ASSERT_FALSE(stages.empty()) << part;
+    double gop = 0;
+    for (const auto& stage : stages) gop += stage["gop"].get<double>();
+    EXPECT_NEAR(gop, p[std::string(part) + "_gop"].get<double>(), 1e-9 * gop) << part;
+  }
 
   // A calibration file stands for --camera WxH --fx F: the same frame, so the same image tokens.
   const std::string camera_json = (dir / "camera.json").string();
