@@ -35,10 +35,14 @@ std::string tile_kernel_name(WeightFormat f, const KernelTable& t, const char* k
 KernelTable make_table(Isa isa) {
   KernelTable t;
   t.isa = isa;
-  // One tile function per format and ISA file serves both entries, with its two register tiles.
+  // Mostly one tile function per format and ISA file serves both entries, with its two register
+  // tiles; set_gemm replaces only the GEMM entry.
+  auto set_gemm = [&](WeightFormat f, Isa from, TileFn fn, TileShape gemm) {
+    t.gemm[int(f)] = {fn, gemm, from, {}};
+  };
   auto set = [&](WeightFormat f, Isa from, TileFn fn, TileShape gemv, TileShape gemm) {
     t.gemv[int(f)] = {fn, gemv, from, {}};
-    t.gemm[int(f)] = {fn, gemm, from, {}};
+    set_gemm(f, from, fn, gemm);
   };
   auto set_quantize = [&](Isa from, QuantizeFn fn) {
     t.quantize = fn;
@@ -106,8 +110,10 @@ KernelTable make_table(Isa isa) {
     set(WeightFormat::Q4_0, Isa::Dotprod, dotprod::q4_tile, dotprod::q4_gemv_tile, dotprod::q4_gemm_tile);
   }
   if (isa == Isa::I8mm) {
-    set(WeightFormat::Q8_0, Isa::I8mm, i8mm::q8_tile, i8mm::q8_gemv_tile, i8mm::q8_gemm_tile);
-    set(WeightFormat::Q4_0, Isa::I8mm, i8mm::q4_tile, i8mm::q4_gemv_tile, i8mm::q4_gemm_tile);
+    // smmla multiplies two activation rows at once, so a single row would waste half its work:
+    // the GEMV entries stay dotprod's (set above; both files read the same rows16 groups).
+    set_gemm(WeightFormat::Q8_0, Isa::I8mm, i8mm::q8_tile, i8mm::q8_gemm_tile);
+    set_gemm(WeightFormat::Q4_0, Isa::I8mm, i8mm::q4_tile, i8mm::q4_gemm_tile);
   }
 #endif
   for (int f = 0; f < 4; ++f) {

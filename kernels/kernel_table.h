@@ -93,9 +93,13 @@ inline void with_tile_shape(int mr, int ng, Fn&& fn) {
 // A tile function of an ISA file with its GEMV and GEMM register tiles (`q8` declares q8_tile,
 // q8_gemv_tile and q8_gemm_tile); the function serves both, choosing its shape from `mr`.
 #define TAIHRI_TILE_KERNEL(format)                                                                \
+  TAIHRI_GEMM_TILE_KERNEL(format)                                                                 \
+  extern const TileShape format##_gemv_tile;
+// One that serves only the GEMM entry (tiles of mr >= 2), its GEMV entry coming from another file.
+#define TAIHRI_GEMM_TILE_KERNEL(format)                                                           \
   void format##_tile(const PreparedActivations& a, int64_t m0, int mr,                            \
                      const uint8_t* const* groups, int ng, float* out, int64_t ld);               \
-  extern const TileShape format##_gemv_tile, format##_gemm_tile;
+  extern const TileShape format##_gemm_tile;
 
 #define TAIHRI_KERNEL_EXPORTS                                                                     \
   TAIHRI_TILE_KERNEL(q8)                                                                          \
@@ -113,7 +117,7 @@ namespace avx512bf16 { TAIHRI_TILE_KERNEL(bf16) }
 #elif defined(__aarch64__)
 namespace neon { TAIHRI_KERNEL_EXPORTS }
 namespace dotprod { TAIHRI_TILE_KERNEL(q8) TAIHRI_TILE_KERNEL(q4) }
-namespace i8mm { TAIHRI_TILE_KERNEL(q8) TAIHRI_TILE_KERNEL(q4) }
+namespace i8mm { TAIHRI_GEMM_TILE_KERNEL(q8) TAIHRI_GEMM_TILE_KERNEL(q4) }
 #endif
 
 }  // namespace taihri::kernels

@@ -95,9 +95,9 @@ void q_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* con
 
 }  // namespace
 
-// smmla covers two activation rows; a single row is computed twice and stored once.
-constexpr TileShape q8_gemv_tile{1, kGroupRows}, q8_gemm_tile{2, kGroupRows};
-constexpr TileShape q4_gemv_tile{1, kGroupRows}, q4_gemm_tile{2, kGroupRows};
+// smmla covers two activation rows; the odd last row of a tile (mr = 3) is computed twice and
+// stored once. Tiles of one row (decode) are dotprod's (dispatch.cpp), which wastes nothing.
+constexpr TileShape q8_gemm_tile{2, kGroupRows}, q4_gemm_tile{2, kGroupRows};
 
 void q8_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* const* groups,
              int ng, float* out, int64_t ld) {
