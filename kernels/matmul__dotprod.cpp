@@ -3,6 +3,7 @@
 #include <arm_neon.h>
 
 #include <cstring>
+#include <utility>
 
 #include "kernels/kernel_table.h"
 
@@ -11,10 +12,11 @@ namespace {
 
 constexpr int kQRows = 2;  // activation rows of a register tile
 
-int8x16_t broadcast4(const int8_t* p) {
-  int32_t v;
-  std::memcpy(&v, p, 4);
-  return vreinterpretq_s8_s32(vdupq_n_s32(v));
+// Calls f.template operator()<J>() for J = 0 .. N-1: sdot by element takes its lane as a
+// constant, so the loop over the 4-byte lanes of the activations is unrolled in the source.
+template <int N, class F>
+void unrolled(F&& f) {
+  [&]<int... J>(std::integer_sequence<int, J...>) { (f.template operator()<J>(), ...); }(std::make_integer_sequence<int, N>());
 }
 
 float32x4_t load_scales(const uint8_t* p) {
@@ -36,38 +38,34 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     const uint8_t* blk = group + b * kBlockBytes;
     __builtin_prefetch(blk + 8 * kBlockBytes);
     int32x4_t isum[MR][4];
-    const int8_t* xb[MR];
+    // A block's 32 activations of a row in two registers; sdot by element picks the 4 k of a
+    // chunk from them, where a broadcast per chunk cost a load and a dup (and, unrolled, spills).
+    int8x16_t x[MR][2];
     for (int m = 0; m < MR; ++m) {
       const int64_t row = (m0 + m) * blocks + b;
       for (int q = 0; q < 4; ++q) isum[m][q] = vdupq_n_s32(-kOffset * a.sum[row]);
-      xb[m] = a.q + row * kQBlock;
+      x[m][0] = vld1q_s8(a.q + row * kQBlock);
+      x[m][1] = vld1q_s8(a.q + row * kQBlock + 16);
     }
     if constexpr (kQ4) {
-      for (int j = 0; j < 4; ++j) {
-        int8x16_t xlo[MR], xhi[MR];
-        for (int m = 0; m < MR; ++m) {
-          xlo[m] = broadcast4(xb[m] + 4 * j);
-          xhi[m] = broadcast4(xb[m] + 16 + 4 * j);
-        }
+      unrolled<4>([&]<int J>() {
         for (int q = 0; q < 4; ++q) {
-          const uint8x16_t packed = vld1q_u8(blk + rows16_chunk_offset(j) + q * 16);
+          const uint8x16_t packed = vld1q_u8(blk + rows16_chunk_offset(J) + q * 16);
           const int8x16_t wlo = vreinterpretq_s8_u8(vandq_u8(packed, vdupq_n_u8(0x0F)));
           const int8x16_t whi = vreinterpretq_s8_u8(vshrq_n_u8(packed, 4));
           for (int m = 0; m < MR; ++m) {
-            isum[m][q] = vdotq_s32(isum[m][q], wlo, xlo[m]);
-            isum[m][q] = vdotq_s32(isum[m][q], whi, xhi[m]);
+            isum[m][q] = vdotq_laneq_s32(isum[m][q], wlo, x[m][0], J);
+            isum[m][q] = vdotq_laneq_s32(isum[m][q], whi, x[m][1], J);
           }
         }
-      }
+      });
     } else {
-      for (int j = 0; j < 8; ++j) {
-        int8x16_t x[MR];
-        for (int m = 0; m < MR; ++m) x[m] = broadcast4(xb[m] + 4 * j);
+      unrolled<8>([&]<int J>() {
         for (int q = 0; q < 4; ++q) {
-          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(j) + q * 16), vdupq_n_u8(0x80)));
-          for (int m = 0; m < MR; ++m) isum[m][q] = vdotq_s32(isum[m][q], w, x[m]);
+          const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(J) + q * 16), vdupq_n_u8(0x80)));
+          for (int m = 0; m < MR; ++m) isum[m][q] = vdotq_laneq_s32(isum[m][q], w, x[m][J / 4], J % 4);
         }
-      }
+      });
     }
     for (int q = 0; q < 4; ++q) {
       const float32x4_t ws = load_scales(blk + rows16_scale_offset(4 * q));
