@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "kernels/kernel_table.h"
+#include "kernels/mca_markers.h"
 
 namespace taihri::kernels::dotprod {
 namespace {
@@ -35,6 +36,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     for (int q = 0; q < 4; ++q) acc[m][q] = vdupq_n_f32(0.0f);
   }
   for (int64_t b = 0; b < blocks; ++b) {
+    TAIHRI_MCA_BEGIN("dotprod", kQ4 ? 4 : 8, MR, kGroupRows, kQBlock);
     const uint8_t* blk = group + b * kBlockBytes;
     __builtin_prefetch(blk + 8 * kBlockBytes);
     int32x4_t isum[MR][4];
@@ -74,6 +76,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
         acc[m][q] = vfmaq_f32(acc[m][q], vcvtq_f32_s32(isum[m][q]), s);
       }
     }
+    TAIHRI_MCA_END();
   }
   for (int m = 0; m < MR; ++m) {
     for (int q = 0; q < 4; ++q) vst1q_f32(out + m * ld + 4 * q, acc[m][q]);

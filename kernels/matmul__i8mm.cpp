@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "kernels/kernel_table.h"
+#include "kernels/mca_markers.h"
 
 namespace taihri::kernels::i8mm {
 namespace {
@@ -28,6 +29,7 @@ void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const
   float32x4_t acc[4][2];
   for (int q = 0; q < 4; ++q) acc[q][0] = acc[q][1] = vdupq_n_f32(0.0f);
   for (int64_t b = 0; b < blocks; ++b) {
+    TAIHRI_MCA_BEGIN("i8mm", kQ4 ? 4 : 8, 2, kGroupRows, kQBlock);
     const uint8_t* blk = group + b * kBlockBytes;
     __builtin_prefetch(blk + 8 * kBlockBytes);
     const int64_t row0 = m * blocks + b, row1 = m_next * blocks + b;
@@ -70,6 +72,7 @@ void q_group_pair(const PreparedActivations& a, int64_t m, int64_t m_next, const
       acc[q][0] = vfmaq_f32(acc[q][0], vcvtq_f32_s32(isum[q][0]), s0);
       acc[q][1] = vfmaq_f32(acc[q][1], vcvtq_f32_s32(isum[q][1]), s1);
     }
+    TAIHRI_MCA_END();
   }
   for (int q = 0; q < 4; ++q) {
     vst1_f32(out + 4 * q, vget_low_f32(acc[q][0]));

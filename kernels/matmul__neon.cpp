@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "kernels/kernel_table.h"
+#include "kernels/mca_markers.h"
 
 namespace taihri::kernels::neon {
 namespace {
@@ -54,6 +55,7 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
     }
     if constexpr (kQ4) {
       for (int j = 0; j < 4; ++j) {
+        TAIHRI_MCA_BEGIN("neon", 4, MR, kGroupRows, 8);
         for (int q = 0; q < 4; ++q) {
           const uint8x16_t packed = vld1q_u8(blk + rows16_chunk_offset(j) + q * 16);
           const int8x16_t wlo = vreinterpretq_s8_u8(vandq_u8(packed, vdupq_n_u8(0x0F)));
@@ -63,13 +65,16 @@ void q_group(const PreparedActivations& a, int64_t m0, const uint8_t* group, flo
             isum[m][q] = add_dot(isum[m][q], whi, broadcast4(xb[m] + 16 + 4 * j));
           }
         }
+        TAIHRI_MCA_END();
       }
     } else {
       for (int j = 0; j < 8; ++j) {
+        TAIHRI_MCA_BEGIN("neon", 8, MR, kGroupRows, 4);
         for (int q = 0; q < 4; ++q) {
           const int8x16_t w = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(blk + rows16_chunk_offset(j) + q * 16), vdupq_n_u8(0x80)));
           for (int m = 0; m < MR; ++m) isum[m][q] = add_dot(isum[m][q], w, broadcast4(xb[m] + 4 * j));
         }
+        TAIHRI_MCA_END();
       }
     }
     for (int q = 0; q < 4; ++q) {
