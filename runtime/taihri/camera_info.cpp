@@ -1,6 +1,7 @@
 #include "taihri/camera_info.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -10,11 +11,18 @@
 #include <optional>
 
 #include "runtime/taihri/json_io.h"
+#include "runtime/taihri/watchdog.h"
 #include "taihri/error.h"
 
 namespace taihri {
 
 namespace {
+
+// How long OpenCV's reader may take on a calibration file before it counts as never returning:
+// OpenCV 4.6's YAML reader loops on malformed inputs of more kinds than checks of the text can
+// enumerate (docs/fuzzing.md). A real calibration file reads in well under a millisecond; 2 s
+// leaves room for a loaded machine and a sanitizer build and is still a wait, not a hang.
+constexpr std::chrono::milliseconds kReaderDeadline{2000};
 
 std::string_view trim_front(std::string_view text) {
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // a UTF-8 byte-order mark
@@ -119,6 +127,71 @@ std::optional<Intrinsics> from_matrix(const std::vector<double>& m, const std::s
   return k;
 }
 
+// What cv::FileStorage makes of the text, in the reader's child process (run_with_deadline):
+// everything that touches OpenCV's reader, the fields' reading included.
+CameraInfo read_file_storage(const std::string& storage_text, int line_shift, CameraInfoFormat format,
+                             const Reader& r) {
+  cv::FileStorage fs;
+  try {
+    fs.open(storage_text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+  } catch (const cv::Exception& e) {
+    // OpenCV puts "(line): message" of a parse error in the exception's func field.
+    int line = 0;
+    char message[256] = {};
+    if (std::sscanf(e.func.c_str(), "(%d): %255[^\n]", &line, message) == 2) {
+      r.fail_at(line - line_shift, std::string("not a readable calibration file: ") + message);
+    }
+    r.fail_at(0, "not a readable calibration file: " + e.err);
+  } catch (const std::exception& e) {
+    // OpenCV 4.6's YAML reader lets std::length_error out for an empty key in a nested map
+    // ("roi:\n  : 0", found by fuzz/camera_info_fuzzer).
+    r.fail_at(0, std::string("not a readable calibration file: ") + e.what());
+  }
+  if (!fs.isOpened() || !fs.root().isMap()) r.fail_at(0, "not a calibration file (expected a YAML or XML map)");
+  const cv::FileNode root = fs.root();
+
+  CameraInfo info;
+  info.format = format;
+  std::string key;
+  std::optional<Intrinsics> k;
+  if (auto m = first_numbers(root, {"camera_matrix", "K", "k"}, r, &key)) k = from_matrix(*m, key, r);
+  if (!k) {
+    if (auto p = first_numbers(root, {"projection_matrix", "P", "p"}, r, &key)) k = from_matrix(*p, key, r);
+  }
+  if (!k) {
+    r.fail_at(0, "no calibrated camera matrix: expected camera_matrix (OpenCV, ROS calibrator) or K/P (ROS "
+                 "camera_info) with non-zero entries");
+  }
+  info.intrinsics = *k;
+  info.width = size_field(root, {"image_width", "width"}, r);
+  info.height = size_field(root, {"image_height", "height"}, r);
+  if (auto d = first_numbers(root, {"distortion_coefficients", "D", "d"}, r)) info.distortion = *d;
+  const cv::FileNode model = root["distortion_model"];
+  if (model.isString()) info.distortion_model = std::string(model);
+  return info;
+}
+
+// A CameraInfo on its way out of the child; its source is the parent's to set.
+nlohmann::json to_wire(const CameraInfo& c) {
+  const Intrinsics& k = c.intrinsics;
+  return {{"format", int(c.format)}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
+          {"width", c.width}, {"height", c.height}, {"distortion_model", c.distortion_model},
+          {"distortion", c.distortion}};
+}
+
+CameraInfo from_wire(const nlohmann::json& j, std::string_view source) {
+  CameraInfo c;
+  c.format = CameraInfoFormat(j.at("format").get<int>());
+  c.source = std::string(source);
+  c.intrinsics = {j.at("fx").get<double>(), j.at("fy").get<double>(), j.at("cx").get<double>(),
+                  j.at("cy").get<double>()};
+  c.width = j.at("width").get<int>();
+  c.height = j.at("height").get<int>();
+  c.distortion_model = j.at("distortion_model").get<std::string>();
+  c.distortion = j.at("distortion").get<std::vector<double>>();
+  return c;
+}
+
 CameraInfo parse_file_storage(std::string_view text, std::string_view source, CameraInfoFormat format) {
   // cv::FileStorage reads YAML only after its "%YAML:1.0" line; ROS files have none, and echoed
   // messages end in a "---" document marker it does not take.
@@ -146,11 +219,10 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
   }
   const Reader r(text, source);
   // cv::FileStorage takes the text as a C string, so a NUL byte would silently end the file
-  // there; and OpenCV 4.6's XML reader dereferences a null pointer when the text ends just after
-  // an attribute's '=' (found by fuzz/camera_info_fuzzer).
-  // Control bytes and bytes that never occur in UTF-8 (0xC0, 0xC1, 0xF5-0xFF) are no text either;
-  // OpenCV 4.6's YAML reader also hung on some (fuzz/camera_info_fuzzer, corpus
-  // binary-bytes-hang.yml).
+  // there. The checks after that one refuse inputs on which OpenCV 4.6's reader crashed or never
+  // returned (found by fuzz/camera_info_fuzzer): the watchdog below ends those too, but these
+  // name the line to fix. Control bytes and bytes that never occur in UTF-8 (0xC0, 0xC1,
+  // 0xF5-0xFF) are no text; the YAML reader hung on some (corpus binary-bytes-hang.yml).
   const auto not_text = [](char c) {
     const auto b = static_cast<unsigned char>(c);
     return (b < 0x20 && b != '\t' && b != '\n' && b != '\r') || b == 0x7F || b == 0xC0 || b == 0xC1 || b >= 0xF5;
@@ -161,14 +233,16 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
     r.fail_at(int(std::count(text.begin(), bad, '\n')) + 1,
               std::string("holds the byte ") + byte + " (a calibration file is text)");
   }
+  // OpenCV 4.6's XML reader dereferences a null pointer when the text ends just after an
+  // attribute's '='.
   const size_t last = text.find_last_not_of(" \t\r\n");
   if (format == CameraInfoFormat::kOpenCv && last != std::string_view::npos && text[last] == '=') {
     r.fail_at(int(std::count(text.begin(), text.begin() + std::ptrdiff_t(last), '\n')) + 1,
               "not a readable calibration file: it ends inside a tag, after '='");
   }
   // OpenCV 4.6's YAML reader never returns when a "---" document marker carries text on its line
-  // and a line starting "----" follows ("%YAML:1.0\n---%YAML:1.0\n----\n", "---ab:c\n----",
-  // found by fuzz/camera_info_fuzzer); in a calibration file the marker stands alone.
+  // and a line starting "----" follows ("%YAML:1.0\n---%YAML:1.0\n----\n", "---ab:c\n----");
+  // in a calibration file the marker stands alone.
   int line_number = 1 - line_shift;
   for (size_t start = 0; start < storage_text.size(); ++line_number) {
     size_t end = storage_text.find('\n', start);
@@ -179,45 +253,23 @@ CameraInfo parse_file_storage(std::string_view text, std::string_view source, Ca
     }
     start = end + 1;
   }
-  cv::FileStorage fs;
-  try {
-    fs.open(storage_text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
-  } catch (const cv::Exception& e) {
-    // OpenCV puts "(line): message" of a parse error in the exception's func field.
-    int line = 0;
-    char message[256] = {};
-    if (std::sscanf(e.func.c_str(), "(%d): %255[^\n]", &line, message) == 2) {
-      r.fail_at(line - line_shift, std::string("not a readable calibration file: ") + message);
+  const WatchdogOutcome outcome = run_with_deadline(
+      [&] { return to_wire(read_file_storage(storage_text, line_shift, format, r)); }, kReaderDeadline);
+  const std::string reader_failed = std::string(source) + ": OpenCV's reader ";
+  const std::string malformed = "; the calibration file is malformed (check its YAML or XML syntax)";
+  switch (outcome.status) {
+    case WatchdogOutcome::Status::kReturned: return from_wire(outcome.value, source);
+    case WatchdogOutcome::Status::kThrew: throw Error(outcome.message);
+    case WatchdogOutcome::Status::kTimedOut: {
+      char seconds[32];
+      std::snprintf(seconds, sizeof seconds, "%g s", std::chrono::duration<double>(kReaderDeadline).count());
+      throw Error(reader_failed + "did not finish within " + seconds + malformed);
     }
-    r.fail_at(0, "not a readable calibration file: " + e.err);
-  } catch (const std::exception& e) {
-    // OpenCV 4.6's YAML reader lets std::length_error out for an empty key in a nested map
-    // ("roi:\n  : 0", found by fuzz/camera_info_fuzzer).
-    r.fail_at(0, std::string("not a readable calibration file: ") + e.what());
+    case WatchdogOutcome::Status::kCrashed: throw Error(reader_failed + "crashed (" + outcome.message + ")" + malformed);
+    case WatchdogOutcome::Status::kNotStarted: break;
   }
-  if (!fs.isOpened() || !fs.root().isMap()) r.fail_at(0, "not a calibration file (expected a YAML or XML map)");
-  const cv::FileNode root = fs.root();
-
-  CameraInfo info;
-  info.format = format;
-  info.source = std::string(source);
-  std::string key;
-  std::optional<Intrinsics> k;
-  if (auto m = first_numbers(root, {"camera_matrix", "K", "k"}, r, &key)) k = from_matrix(*m, key, r);
-  if (!k) {
-    if (auto p = first_numbers(root, {"projection_matrix", "P", "p"}, r, &key)) k = from_matrix(*p, key, r);
-  }
-  if (!k) {
-    r.fail_at(0, "no calibrated camera matrix: expected camera_matrix (OpenCV, ROS calibrator) or K/P (ROS "
-                 "camera_info) with non-zero entries");
-  }
-  info.intrinsics = *k;
-  info.width = size_field(root, {"image_width", "width"}, r);
-  info.height = size_field(root, {"image_height", "height"}, r);
-  if (auto d = first_numbers(root, {"distortion_coefficients", "D", "d"}, r)) info.distortion = *d;
-  const cv::FileNode model = root["distortion_model"];
-  if (model.isString()) info.distortion_model = std::string(model);
-  return info;
+  throw Error(std::string(source) + ": cannot read the calibration file: " + outcome.message +
+              " (its reader runs in a child process)");
 }
 
 CameraInfo parse_json(std::string_view text, std::string_view source) {
