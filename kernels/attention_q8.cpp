@@ -21,21 +21,30 @@ constexpr int64_t kQueryRows = 64;
 // 2^-11 of relative error on top of the int8 rounding, where quantize_row_q8_0 (the reference
 // weight quantizer, scalar) would round against the f16 scale itself.
 PackedWeight pack_q8(const float* src, int64_t stride, int64_t n, int64_t cols, std::vector<float>& plain,
-                     QuantizedActivations& quantized, std::vector<BlockQ8_0>& blocks,
-                     std::vector<uint8_t>& packed) {
-  const int64_t nb = q_blocks(cols);
-  plain.resize(size_t(n * cols));
-  for (int64_t r = 0; r < n; ++r) std::copy_n(src + r * stride, cols, plain.data() + r * cols);
-  quantized.quantize(plain.data(), n, cols);
-  blocks.resize(size_t(n * nb));
-  for (int64_t b = 0; b < n * nb; ++b) {
-    blocks[size_t(b)].d = f32_to_f16(quantized.scales()[b]);
-    std::copy_n(quantized.q() + b * kQBlock, kQBlock, blocks[size_t(b)].q);
+                     QuantizedActivations& quantized, std::vector<uint8_t>& packed) {
+  const float* rows = src;
+  if (stride != cols) {
+    plain.resize(size_t(n * cols));
+    for (int64_t r = 0; r < n; ++r) std::copy_n(src + r * stride, cols, plain.data() + r * cols);
+    rows = plain.data();
   }
+  quantized.quantize(rows, n, cols);
   const uint64_t bytes = packed_bytes(WeightFormat::Q8_0, kLayoutRows16, kGroupRows, n, cols);
   packed.resize(bytes);
-  pack_rows16(WeightFormat::Q8_0, blocks.data(), n, cols, packed.data());
+  pack_rows16_q8_0(quantized.q(), quantized.scales(), n, cols, packed.data());
   return PackedWeight::view(WeightFormat::Q8_0, n, cols, packed.data(), bytes);
+}
+
+// vt[d][j] = v[j][d] for d < hd, j < n_k (row j of v at v + j * stride), a tile of keys at a time
+// so that each written row of vt and each read row of v stay in cache.
+void transpose_values(const float* v, int64_t stride, int64_t n_k, int64_t hd, float* vt) {
+  constexpr int64_t kTileKeys = 32;
+  for (int64_t j0 = 0; j0 < n_k; j0 += kTileKeys) {
+    const int64_t j1 = std::min(n_k, j0 + kTileKeys);
+    for (int64_t d = 0; d < hd; ++d) {
+      for (int64_t j = j0; j < j1; ++j) vt[d * n_k + j] = v[j * stride + d];
+    }
+  }
 }
 
 // Thread-seconds of each part of the attention, for the stage profile: a clock read between
@@ -71,7 +80,6 @@ class PartClock {
 
 struct Scratch {
   std::vector<float> plain, vt, rows, scores, out;
-  std::vector<BlockQ8_0> blocks;
   std::vector<uint8_t> k_packed, v_packed;
   QuantizedActivations q_rows, probs, weight_rows;
 };
@@ -90,12 +98,10 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
   PartClock clock;
   // Keys as the weight of the score product ([n_k, hd]), values transposed as the weight of the
   // value product ([hd, n_k]: a scale per dimension and block of 32 keys).
-  const PackedWeight kw = pack_q8(k, kv_stride, n_k, hd, s.plain, s.weight_rows, s.blocks, s.k_packed);
+  const PackedWeight kw = pack_q8(k, kv_stride, n_k, hd, s.plain, s.weight_rows, s.k_packed);
   s.vt.resize(size_t(hd * n_k));
-  for (int64_t j = 0; j < n_k; ++j) {
-    for (int64_t d = 0; d < hd; ++d) s.vt[size_t(d * n_k + j)] = v[j * kv_stride + d];
-  }
-  const PackedWeight vw = pack_q8(s.vt.data(), n_k, hd, n_k, s.plain, s.weight_rows, s.blocks, s.v_packed);
+  transpose_values(v, kv_stride, n_k, hd, s.vt.data());
+  const PackedWeight vw = pack_q8(s.vt.data(), n_k, hd, n_k, s.plain, s.weight_rows, s.v_packed);
   clock.lap("attention: pack keys and values (q8_0)");
   s.rows.resize(size_t(kQueryRows * hd));
   s.scores.resize(size_t(kQueryRows * n_k));

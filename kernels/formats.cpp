@@ -233,4 +233,29 @@ void unpack_rows16(WeightFormat format, const uint8_t* packed, int64_t N, int64_
   convert_rows16(format, const_cast<uint8_t*>(packed), N, K, plain, false);
 }
 
+void pack_rows16_q8_0(const int8_t* q, const float* scales, int64_t N, int64_t K, uint8_t* out) {
+  const int64_t blocks = q_blocks(K);
+  const uint64_t group_bytes = rows16_group_bytes(WeightFormat::Q8_0, K);
+  constexpr int kChunkK = 4;  // k of one row per chunk (kRows16ChunkBytes / kGroupRows)
+  for (int64_t g = 0; g < row_groups(N); ++g) {
+    uint8_t* group = out + g * group_bytes;
+    for (int64_t b = 0; b < blocks; ++b) {
+      uint8_t* block = group + rows16_block_offset(WeightFormat::Q8_0, b);
+      for (int r = 0; r < kGroupRows; ++r) {
+        const int64_t n = g * kGroupRows + r;
+        const uint16_t scale = n < N ? f32_to_f16(scales[n * blocks + b]) : kZeroHalf;
+        std::memcpy(block + rows16_scale_offset(r), &scale, 2);
+        const int8_t* quants = q + (n * blocks + b) * kQBlock;
+        for (int j = 0; j < kQBlock / kChunkK; ++j) {
+          // Stored offset by 128 (uint8), as pack_rows16 stores q8_0.
+          uint32_t four = 0;
+          if (n < N) std::memcpy(&four, quants + j * kChunkK, kChunkK);
+          four ^= 0x80808080u;
+          std::memcpy(block + rows16_chunk_offset(j) + kChunkK * r, &four, kChunkK);
+        }
+      }
+    }
+  }
+}
+
 }  // namespace taihri::kernels

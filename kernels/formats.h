@@ -96,5 +96,10 @@ void dequantize_row_q4_0(const BlockQ4_0* in, int64_t K, float* out);
 void pack_rows16(WeightFormat format, const void* plain, int64_t N, int64_t K, uint8_t* out);
 // Inverse of pack_rows16 (tests, tools).
 void unpack_rows16(WeightFormat format, const uint8_t* packed, int64_t N, int64_t K, void* plain);
+// q8_0 rows as the activation quantizer writes them (int8 quants [N, q_blocks(K) * 32], f32
+// scales [N, q_blocks(K)], rounded to f16 here) into kLayoutRows16: the bytes pack_rows16 gives
+// the same rows as BlockQ8_0s, written four k of a row at a time (the ViT attention packs its
+// keys and values per head this way).
+void pack_rows16_q8_0(const int8_t* q, const float* scales, int64_t N, int64_t K, uint8_t* out);
 
 }  // namespace taihri::kernels

@@ -233,6 +233,29 @@ INSTANTIATE_TEST_SUITE_P(EveryIsa, QuantizeRows, ::testing::ValuesIn(quantize_ca
 
 // Rows split over a pool give the bytes of one call over all rows, for row counts that leave a
 // ragged last task and for a reused object that shrinks.
+// The ViT attention's packer (quantizer output straight to rows16) writes the bytes pack_rows16
+// gives the same rows as BlockQ8_0s, on ragged groups and blocks.
+TEST(Formats, Q8RowsFromTheQuantizerPackLikeBlocks) {
+  for (const int64_t N : {1, 16, 37}) {
+    for (const int64_t K : {1, 32, 33, 100}) {
+      const std::vector<float> x = sample(size_t(N * K), true, uint32_t(N * 131 + K));
+      QuantizedActivations quantized;
+      quantized.quantize(x.data(), N, K);
+      const int64_t blocks = q_blocks(K);
+      std::vector<BlockQ8_0> rows(size_t(N * blocks));
+      for (int64_t b = 0; b < N * blocks; ++b) {
+        rows[size_t(b)].d = f32_to_f16(quantized.scales()[b]);
+        std::copy_n(quantized.q() + b * kQBlock, kQBlock, rows[size_t(b)].q);
+      }
+      const uint64_t bytes = packed_bytes(WeightFormat::Q8_0, kLayoutRows16, kGroupRows, N, K);
+      std::vector<uint8_t> want(bytes, 0xAB), got(bytes, 0xCD);
+      pack_rows16(WeightFormat::Q8_0, rows.data(), N, K, want.data());
+      pack_rows16_q8_0(quantized.q(), quantized.scales(), N, K, got.data());
+      EXPECT_EQ(got, want) << N << "x" << K;
+    }
+  }
+}
+
 TEST(ActivationQuantization, ThreadedRowsMatchOneCall) {
   ThreadPool pool(3);
   QuantizedActivations threaded;
