@@ -198,7 +198,8 @@ TEST(RunChecks, APrincipalPointOutsideTheImageIsAnErrorAndFarFromTheCentreAProbl
   EXPECT_EQ(j["problems"][0]["code"], "principal_point_off_centre") << j["problems"];
   const CliRun centred = cli(base + "--cx 441.041 --cy 321.067");
   ASSERT_EQ(centred.code, 0) << centred.err;
-  for (const Json& p : Json::parse(centred.out)["problems"]) EXPECT_NE(p["code"], "principal_point_off_centre");
+  const Json centred_json = Json::parse(centred.out);
+  for (const Json& p : centred_json["problems"]) EXPECT_NE(p["code"], "principal_point_off_centre");
 }
 
 TEST(RunChecks, ATaskBesideKeypointsWithoutItsTargetIsRefused) {
