@@ -86,14 +86,18 @@ foreach(area ${test_areas})
                                   ENVIRONMENT "TMPDIR=${test_tmp}")
 endforeach()
 
-# What a robot installs names no folder of the machine that built it.
-add_test(NAME no_build_paths_in_binaries
-         COMMAND sh -c "for f in \"$<TARGET_FILE:taihri>\" \"$<TARGET_FILE:taihri_c>\"; do \
-                          if grep -aqF -e '${CMAKE_SOURCE_DIR}' -e '${CMAKE_BINARY_DIR}' -e '${TAIHRI_SHARED_DIR}' \"$f\"; then \
-                            echo \"$f holds a path of the build machine\"; exit 1; \
-                          fi; \
-                        done")
-set_tests_properties(no_build_paths_in_binaries PROPERTIES LABELS build)
+# What a robot installs names no folder of the machine that built it. Sanitizer builds are never
+# installed, and their instrumentation records each object's source path, which
+# -ffile-prefix-map does not rewrite.
+if(NOT TAIHRI_SANITIZE)
+  add_test(NAME no_build_paths_in_binaries
+           COMMAND sh -c "for f in \"$<TARGET_FILE:taihri>\" \"$<TARGET_FILE:taihri_c>\"; do \
+                            if grep -aqF -e '${CMAKE_SOURCE_DIR}' -e '${CMAKE_BINARY_DIR}' -e '${TAIHRI_SHARED_DIR}' \"$f\"; then \
+                              echo \"$f holds a path of the build machine\"; exit 1; \
+                            fi; \
+                          done")
+  set_tests_properties(no_build_paths_in_binaries PROPERTIES LABELS build)
+endif()
 
 # The Python module (python/taihri, ctypes over libtaihri.so) on Debian's python3 with numpy and
 # PIL (scripts/setup.sh installs them), against the CLI's answers on the demo model.

@@ -14,6 +14,8 @@ namespace {
 
 void sleep_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
 
+// A pointer into `stages`, so it takes no temporary.
+const Stage* find(std::vector<Stage>&&, const std::string&) = delete;
 const Stage* find(const std::vector<Stage>& stages, const std::string& name) {
   for (const Stage& s : stages) {
     if (s.name == name) return &s;
@@ -64,7 +66,8 @@ TEST_F(Profile, PoolJobsCountEveryThreadsWork) {
     const Scope scope("job");
     pool.parallel_for(2, [](int64_t) { sleep_ms(50); });
   }
-  const Stage* job = find(stages(), "job");
+  const std::vector<Stage> all = stages();
+  const Stage* job = find(all, "job");
   ASSERT_TRUE(job);
   EXPECT_EQ(job->threads, 2);
   // Both tasks slept 50 ms: about 100 thread-ms of work in about 50 ms of wall time when the
