@@ -146,14 +146,17 @@ taihri::kernels::WeightFormat product_format(const taihri::Weights& weights) {
   return packed ? packed->format() : taihri::kernels::WeightFormat::F32;
 }
 
-// Runs `stage` with the stage profile reset and on, and returns its operations.
+// Runs `stage` with the stage profile reset and on, and returns its wall time in ms; the profile
+// then holds its stages and operations.
 template <class Fn>
-double counted_ops(Fn&& stage) {
+double profiled_ms(Fn&& stage) {
   taihri::profile::reset();
   taihri::profile::set_enabled(true);
+  const Clock::time_point start = Clock::now();
   stage();
+  const double ms = ms_since(start);
   taihri::profile::set_enabled(false);
-  return taihri::app::profiled_ops();
+  return ms;
 }
 
 // llama-bench's kind of table: one row per stage with its time and rate.
@@ -415,23 +418,15 @@ int run_bench(const taihri::app::Flags& flags) {
     // The first encode also grows the encoder's buffers (page faults) and counts the
     // operations; the second, between two bursts of the peak loop, is what every later request
     // of a session pays.
-    Clock::time_point start = Clock::now();
-    vision_ops = counted_ops([&] { image = vision.encode(pixels.data(), grids[0].patches(), grids); });
-    vision_first_ms = ms_since(start);
+    const auto encode = [&] { image = vision.encode(pixels.data(), grids[0].patches(), grids); };
+    vision_first_ms = profiled_ms(encode);
+    vision_ops = taihri::app::profiled_ops();
     peak.burst();
-    start = Clock::now();
-    image = vision.encode(pixels.data(), grids[0].patches(), grids);
+    const Clock::time_point start = Clock::now();
+    encode();
     vision_ms = ms_since(start);
     peak.burst();
-    if (profiled) {
-      taihri::profile::reset();
-      taihri::profile::set_enabled(true);
-      start = Clock::now();
-      image = vision.encode(pixels.data(), grids[0].patches(), grids);
-      const double ms = ms_since(start);
-      taihri::profile::set_enabled(false);
-      profile_report["vision"] = taihri::app::stage_profile(ms, peak.gops());
-    }
+    if (profiled) profile_report["vision"] = taihri::app::stage_profile(profiled_ms(encode), peak.gops());
   }
 
   // The prompt: the image's pads, then random ordinary text tokens.
@@ -443,27 +438,20 @@ int run_bench(const taihri::app::Flags& flags) {
   // As for vision: the first prefill touches the mapped weights and grows the buffers; the KV
   // cache is sized once for the prompt and the generated tokens, as Session::run does.
   text.reserve(int64_t(ids.size()) + gen_tokens);
-  Clock::time_point prefill_start = Clock::now();
   std::vector<float> logits;
-  const double prefill_ops =
-      counted_ops([&] { logits = text.prefill(ids, image.tokens ? &image : nullptr, rope); });
-  const double prefill_first_ms = ms_since(prefill_start);
-  text.truncate(0);
+  // From an empty cache each time.
+  const auto prefill = [&] {
+    text.truncate(0);
+    logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
+  };
+  const double prefill_first_ms = profiled_ms(prefill);
+  const double prefill_ops = taihri::app::profiled_ops();
   peak.burst();
-  prefill_start = Clock::now();
-  logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
+  const Clock::time_point prefill_start = Clock::now();
+  prefill();
   const double prefill_ms = ms_since(prefill_start);
   peak.burst();
-  if (profiled) {
-    text.truncate(0);
-    taihri::profile::reset();
-    taihri::profile::set_enabled(true);
-    prefill_start = Clock::now();
-    logits = text.prefill(ids, image.tokens ? &image : nullptr, rope);
-    const double ms = ms_since(prefill_start);
-    taihri::profile::set_enabled(false);
-    profile_report["prefill"] = taihri::app::stage_profile(ms, peak.gops());
-  }
+  if (profiled) profile_report["prefill"] = taihri::app::stage_profile(profiled_ms(prefill), peak.gops());
 
   // And for decode: the first run writes cache rows no pass has touched (page faults, 8-15 us
   // each on this project's VM); the second, over the same tokens, is a later request's. A run
