@@ -136,11 +136,14 @@ TEST(Watchdog, SignalsDuringTheWaitAreRetried) {
 
 // Threads forking at once: each gets its own child's result, and a sibling child that inherited
 // another call's pipe does not hold that call up (a short deadline would show it as a timeout).
+// Under the emulator a fork of this process costs tens of milliseconds and four at once contend,
+// so the fast calls get the slow ones' deadline there: the native run checks the sibling effect.
 TEST(Watchdog, CallsFromSeveralThreadsGetTheirOwnResults) {
+  const milliseconds fast_deadline(TAIHRI_EMULATED ? 5000 : 1000);
   std::vector<std::thread> threads;
   std::vector<int> wrong(4, 0);
   for (int t = 0; t < 4; ++t) {
-    threads.emplace_back([t, &wrong] {
+    threads.emplace_back([t, &wrong, fast_deadline] {
       for (int i = 0; i < 12; ++i) {
         const int id = t * 1000 + i;
         const bool slow = id % 7 == 0;  // outlives the fast calls' deadline
@@ -149,7 +152,7 @@ TEST(Watchdog, CallsFromSeveralThreadsGetTheirOwnResults) {
               if (slow) std::this_thread::sleep_for(milliseconds(1500));
               return nlohmann::json(id);
             },
-            milliseconds(slow ? 5000 : 1000));
+            slow ? milliseconds(5000) : fast_deadline);
         if (outcome.status != Status::kReturned || outcome.value != id) ++wrong[size_t(t)];
       }
     });
