@@ -36,7 +36,9 @@ class Profile : public ::testing::Test {
 };
 
 TEST_F(Profile, NestedStagesExcludeInnerTimeAndOpsGoToTheInnermost) {
+  double total = 0;
   {
+    const auto start = std::chrono::steady_clock::now();
     Scope outer("outer");
     add_ops(10);
     sleep_ms(20);
@@ -46,6 +48,7 @@ TEST_F(Profile, NestedStagesExcludeInnerTimeAndOpsGoToTheInnermost) {
       sleep_ms(40);
     }
     outer.close();
+    total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     add_ops(1000);  // no stage open: dropped
   }
   const std::vector<Stage> all = stages();
@@ -57,7 +60,8 @@ TEST_F(Profile, NestedStagesExcludeInnerTimeAndOpsGoToTheInnermost) {
   EXPECT_EQ(inner->ops, 5);
   EXPECT_GE(inner->seconds, 0.039);
   EXPECT_GE(outer->seconds, 0.019);
-  EXPECT_LT(outer->seconds, inner->seconds);  // 20 ms of its own against the inner 40 ms
+  // The outer stage's own time is its wall time less the inner stage's.
+  EXPECT_NEAR(outer->seconds + inner->seconds, total, 0.01);  // counted once, not 60 + 40 ms
 }
 
 TEST_F(Profile, PoolJobsCountEveryThreadsWork) {
