@@ -61,7 +61,7 @@ TEST_F(Profile, NestedStagesExcludeInnerTimeAndOpsGoToTheInnermost) {
   EXPECT_GE(inner->seconds, 0.039);
   EXPECT_GE(outer->seconds, 0.019);
   // The outer stage's own time is its wall time less the inner stage's.
-  EXPECT_NEAR(outer->seconds + inner->seconds, total, 0.01);  // counted once, not 60 + 40 ms
+  EXPECT_NEAR(outer->seconds + inner->seconds, total, 0.01);  // counting the inner time twice gives +0.04 s
 }
 
 TEST_F(Profile, PoolJobsCountEveryThreadsWork) {
