@@ -19,6 +19,12 @@ CXX="${TAIHRI_MCA_CXX:-aarch64-linux-gnu-g++}"
 OPT="${TAIHRI_MCA_OPT:--O3}"
 MCA="${LLVM_MCA:-llvm-mca-19}"
 MODELS=(${TAIHRI_MCA_MODELS:-neoverse-n1 cortex-a78ae neoverse-v2})
+for tool in "${CXX%% *}" "$MCA" python3; do
+  if ! command -v "$tool" >/dev/null; then
+    echo "arm_mca: $tool not found (the cross compiler: g++-aarch64-linux-gnu, as scripts/test-arm.sh installs it; llvm-mca-19: apt-get install llvm-19)" >&2
+    exit 1
+  fi
+done
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 
