@@ -120,27 +120,93 @@ void bf16_tile(const PreparedActivations& a, int64_t m0, int mr, const uint8_t* 
   with_tile_shape(mr, ng, [&]<int MR, int NG>() { bf16_tile_fixed<MR, NG>(a, m0, groups, out, ld); });
 }
 
+namespace {
+
+// Lane b of the result is op over the 16 lanes of v[b] (op on bit patterns: f32 max or int32
+// add), in four rounds of shuffles that halve the lanes per vector and double the vectors per
+// register. The rounds leave vector 4k + l in lane 4l + k, a transposition of the 4 x 4 indices
+// that is its own inverse, so the inputs go in transposed.
+template <class Op>
+__m512 reduce_each_of_16(const __m512* v, Op op) {
+  __m512 half[8], quarter[4], eighth[2];
+  auto in = [&](int b) { return v[(b % 4) * 4 + b / 4]; };
+  for (int i = 0; i < 8; ++i) {
+    const __m512 a = in(2 * i), b = in(2 * i + 1);
+    half[i] = op(_mm512_shuffle_f32x4(a, b, 0x44), _mm512_shuffle_f32x4(a, b, 0xEE));
+  }
+  for (int i = 0; i < 4; ++i) {
+    const __m512 a = half[2 * i], b = half[2 * i + 1];
+    quarter[i] = op(_mm512_shuffle_f32x4(a, b, 0x88), _mm512_shuffle_f32x4(a, b, 0xDD));
+  }
+  for (int i = 0; i < 2; ++i) {
+    const __m512 a = quarter[2 * i], b = quarter[2 * i + 1];
+    eighth[i] = op(_mm512_shuffle_ps(a, b, 0x44), _mm512_shuffle_ps(a, b, 0xEE));
+  }
+  return op(_mm512_shuffle_ps(eighth[0], eighth[1], 0x88), _mm512_shuffle_ps(eighth[0], eighth[1], 0xDD));
+}
+
+// Blocks [b0, b0 + n) of one row (n <= 16; x at the row's start, K its length): the scalar twin's
+// scale = max|x| / 127 and 1 / scale, sixteen at a time as vector divisions (the same IEEE
+// results), and each block's sum from one reduction of sixteen.
+void quantize_blocks(const float* x, int64_t K, int64_t b0, int n, int8_t* q, float* d, int32_t* sum) {
+  const __m512 sign_off = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
+  // Only the row's last block can be short.
+  const bool full = (b0 + n) * kQBlock <= K;
+  auto masks = [&](int b, __mmask16& m0, __mmask16& m1) {
+    const int64_t len = full ? kQBlock : std::min(kQBlock, K - (b0 + b) * kQBlock);
+    m0 = len >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << len) - 1);
+    m1 = len >= 32 ? __mmask16(0xFFFF) : len > 16 ? __mmask16((1u << (len - 16)) - 1) : 0;
+  };
+  __m512 amax[16];
+  for (int b = 0; b < 16; ++b) {
+    if (b >= n) {
+      amax[b] = _mm512_setzero_ps();
+      continue;
+    }
+    __mmask16 m0, m1;
+    masks(b, m0, m1);
+    const float* xb = x + (b0 + b) * kQBlock;
+    amax[b] = _mm512_max_ps(_mm512_and_ps(_mm512_maskz_loadu_ps(m0, xb), sign_off),
+                            _mm512_and_ps(_mm512_maskz_loadu_ps(m1, xb + 16), sign_off));
+  }
+  const __m512 block_max = reduce_each_of_16(amax, [](__m512 a, __m512 b) { return _mm512_max_ps(a, b); });
+  const __m512 scale = _mm512_div_ps(block_max, _mm512_set1_ps(127.0f));
+  const __mmask16 nonzero = _mm512_cmp_ps_mask(scale, _mm512_setzero_ps(), _CMP_NEQ_OQ);
+  alignas(64) float inv[16];
+  _mm512_store_ps(inv, _mm512_maskz_div_ps(nonzero, _mm512_set1_ps(1.0f), scale));
+  const __mmask16 valid = __mmask16((1u << n) - 1);
+  _mm512_mask_storeu_ps(d + b0, valid, scale);
+  __m512 block_sum[16];
+  for (int b = 0; b < 16; ++b) {
+    if (b >= n) {
+      block_sum[b] = _mm512_setzero_ps();
+      continue;
+    }
+    __mmask16 m0, m1;
+    masks(b, m0, m1);
+    const float* xb = x + (b0 + b) * kQBlock;
+    const __m512 s = _mm512_set1_ps(inv[b]);
+    const __m512i q0 = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m0, xb), s));
+    const __m512i q1 = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m1, xb + 16), s));
+    int8_t* qb = q + (b0 + b) * kQBlock;
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(qb), _mm512_cvtepi32_epi8(q0));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(qb + 16), _mm512_cvtepi32_epi8(q1));
+    block_sum[b] = _mm512_castsi512_ps(_mm512_add_epi32(q0, q1));
+  }
+  const __m512 sums = reduce_each_of_16(block_sum, [](__m512 a, __m512 b) {
+    return _mm512_castsi512_ps(_mm512_add_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b)));
+  });
+  _mm512_mask_storeu_epi32(sum + b0, valid, _mm512_castps_si512(sums));
+}
+
+}  // namespace
+
 void quantize_rows(const float* x, int64_t rows, int64_t K, int8_t* q, float* d, int32_t* sum) {
   const int64_t blocks = q_blocks(K);
-  const __m512 sign_off = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
   for (int64_t m = 0; m < rows; ++m) {
-    for (int64_t b = 0; b < blocks; ++b) {
-      const float* xb = x + m * K + b * kQBlock;
-      const int64_t n = std::min(kQBlock, K - b * kQBlock);
-      const __mmask16 m0 = n >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << n) - 1);
-      const __mmask16 m1 = n >= 32 ? __mmask16(0xFFFF) : n > 16 ? __mmask16((1u << (n - 16)) - 1) : 0;
-      const __m512 v0 = _mm512_maskz_loadu_ps(m0, xb), v1 = _mm512_maskz_loadu_ps(m1, xb + 16);
-      const float amax = _mm512_reduce_max_ps(
-          _mm512_max_ps(_mm512_and_ps(v0, sign_off), _mm512_and_ps(v1, sign_off)));
-      const float scale = amax / 127.0f;
-      const __m512 inv = _mm512_set1_ps(scale != 0.0f ? 1.0f / scale : 0.0f);
-      const __m512i q0 = _mm512_cvtps_epi32(_mm512_mul_ps(v0, inv));
-      const __m512i q1 = _mm512_cvtps_epi32(_mm512_mul_ps(v1, inv));
-      int8_t* qb = q + (m * blocks + b) * kQBlock;
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(qb), _mm512_cvtepi32_epi8(q0));
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(qb + 16), _mm512_cvtepi32_epi8(q1));
-      d[m * blocks + b] = scale;
-      sum[m * blocks + b] = _mm512_reduce_add_epi32(_mm512_add_epi32(q0, q1));
+    for (int64_t b0 = 0; b0 < blocks; b0 += 16) {
+      quantize_blocks(x + m * K, K, b0, int(std::min<int64_t>(16, blocks - b0)), q + m * blocks * kQBlock,
+                      d + m * blocks, sum + m * blocks);
     }
   }
 }

@@ -221,7 +221,7 @@ TEST_P(QuantizeRows, MatchesGeneric) {
 std::vector<QuantizeCase> quantize_cases() {
   std::vector<QuantizeCase> out;
   for (Isa isa : architecture_isas()) {
-    for (int64_t K : {1, 31, 32, 33, 100, 2048}) out.push_back({isa, K});
+    for (int64_t K : {1, 31, 32, 33, 100, 520, 1000, 2048}) out.push_back({isa, K});
   }
   return out;
 }
