@@ -11,6 +11,7 @@
 #include "bench/kernels_bench.h"
 #include "kernels/attention_q8.h"
 #include "kernels/dispatch.h"
+#include "kernels/matmul.h"
 #include "kernels/ops.h"
 
 namespace taihri::bench {
@@ -69,6 +70,23 @@ void register_ops_benchmarks() {
         std::copy(src.begin(), src.end(), x.begin());
         kernels::softmax(x.data(), int64_t(x.size()));
       });
+    });
+    // A ViT attention pass of TAIHRI's frame: 64 query rows of 3,300 scores, e^(s - max) per row
+    // and the int8 quantization of the result (kernels/attention_q8.cpp).
+    register_op("op_exp_minus_max/rows:64/n:3300", isa, [isa](benchmark::State& st) {
+      const int64_t rows = 64, n = 3300;
+      const std::vector<float> src = wave(size_t(rows * n), 8.0f);
+      std::vector<float> x = src;
+      timed(st, isa, double(rows * n) * 8, 0, [&] {
+        std::copy(src.begin(), src.end(), x.begin());
+        for (int64_t r = 0; r < rows; ++r) benchmark::DoNotOptimize(kernels::exp_minus_max(x.data() + r * n, n));
+      });
+    });
+    register_op("op_quantize_q8_0/rows:64/K:3328", isa, [isa](benchmark::State& st) {
+      const int64_t rows = 64, K = 3328;
+      const std::vector<float> x = wave(size_t(rows * K), 1.0f);
+      kernels::QuantizedActivations q;
+      timed(st, isa, double(rows * K) * 5, 0, [&] { q.quantize(x.data(), rows, K); });
     });
     for (const char* op : {"gelu_tanh", "gelu_erf", "silu"}) {
       register_op(std::string("op_") + op + "/4194304", isa, [isa, op](benchmark::State& st) {

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "kernels/formats.h"
+#include "kernels/kernel_table.h"
 #include "kernels/matmul.h"
 #include "kernels/ops.h"
 #include "kernels/profile.h"
@@ -35,16 +36,43 @@ PackedWeight pack_q8(const float* src, int64_t stride, int64_t n, int64_t cols, 
   return PackedWeight::view(WeightFormat::Q8_0, n, cols, packed.data(), bytes);
 }
 
-// vt[d][j] = v[j][d] for d < hd, j < n_k (row j of v at v + j * stride), a tile of keys at a time
-// so that each written row of vt and each read row of v stay in cache.
-void transpose_values(const float* v, int64_t stride, int64_t n_k, int64_t hd, float* vt) {
+// scores[r][j] = q[r]·k[j] for the quantized queries against the packed keys, each tile of the
+// q8_0 GEMM stored straight into rows of `ld` floats (a multiple of 16, so a tile's last group
+// of 16 keys stays in its row): what matmul() computes, without its per-tile epilogue and copy,
+// which at K = head_dim = 64 cost as much as the tile itself.
+void score_product(const QuantizedActivations& q, const PackedWeight& kw, float* scores, int64_t ld) {
+  const KernelTable& table = active_kernels();
+  PreparedActivations a;
+  a.rows = q.rows();
+  a.K = q.cols();
+  a.blocks = q.blocks();
+  a.q = q.q();
+  a.d = q.scales();
+  a.sum = q.sums();
+  const int64_t groups = kw.groups();
+  for (int64_t g0 = 0; g0 < groups; g0 += kTileGroups) {
+    const uint8_t* tile_groups[kTileGroups];
+    const int ng = int(std::min<int64_t>(kTileGroups, groups - g0));
+    for (int g = 0; g < ng; ++g) tile_groups[g] = kw.group(g0 + g);
+    for (int64_t m0 = 0; m0 < a.rows; m0 += kTileRows) {
+      const int mr = int(std::min<int64_t>(kTileRows, a.rows - m0));
+      table.tile(WeightFormat::Q8_0, mr)(a, m0, mr, tile_groups, ng, scores + m0 * ld + g0 * kGroupRows, ld);
+    }
+  }
+}
+
+// vt[d][j] = v[j][d] for d < hd, j < n_k (row j of v at v + j * stride, row d of vt at
+// vt + d * ld, zero from n_k to ld), a tile of keys at a time so that each written row of vt and
+// each read row of v stay in cache.
+void transpose_values(const float* v, int64_t stride, int64_t n_k, int64_t hd, float* vt, int64_t ld) {
   constexpr int64_t kTileKeys = 32;
   for (int64_t j0 = 0; j0 < n_k; j0 += kTileKeys) {
     const int64_t j1 = std::min(n_k, j0 + kTileKeys);
     for (int64_t d = 0; d < hd; ++d) {
-      for (int64_t j = j0; j < j1; ++j) vt[d * n_k + j] = v[j * stride + d];
+      for (int64_t j = j0; j < j1; ++j) vt[d * ld + j] = v[j * stride + d];
     }
   }
+  for (int64_t d = 0; d < hd; ++d) std::fill(vt + d * ld + n_k, vt + (d + 1) * ld, 0.0f);
 }
 
 // Thread-seconds of each part of the attention, for the stage profile: a clock read between
@@ -97,14 +125,17 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
   thread_local Scratch s;
   PartClock clock;
   // Keys as the weight of the score product ([n_k, hd]), values transposed as the weight of the
-  // value product ([hd, n_k]: a scale per dimension and block of 32 keys).
+  // value product ([hd, ld]: a scale per dimension and block of 32 keys). Score rows are ld =
+  // n_k rounded up to a block wide, zero past n_k after the softmax: quantized over ld columns
+  // they give the blocks of n_k columns, and V's zero tail the same packed bytes.
+  const int64_t ld = q_blocks(n_k) * kQBlock;
   const PackedWeight kw = pack_q8(k, kv_stride, n_k, hd, s.plain, s.weight_rows, s.k_packed);
-  s.vt.resize(size_t(hd * n_k));
-  transpose_values(v, kv_stride, n_k, hd, s.vt.data());
-  const PackedWeight vw = pack_q8(s.vt.data(), n_k, hd, n_k, s.plain, s.weight_rows, s.v_packed);
+  s.vt.resize(size_t(hd * ld));
+  transpose_values(v, kv_stride, n_k, hd, s.vt.data(), ld);
+  const PackedWeight vw = pack_q8(s.vt.data(), ld, hd, ld, s.plain, s.weight_rows, s.v_packed);
   clock.lap("attention: pack keys and values (q8_0)");
   s.rows.resize(size_t(kQueryRows * hd));
-  s.scores.resize(size_t(kQueryRows * n_k));
+  s.scores.resize(size_t(kQueryRows * ld));
   s.out.resize(size_t(kQueryRows * hd));
   for (int64_t i0 = 0; i0 < n_q; i0 += kQueryRows) {
     const int64_t rows = std::min(kQueryRows, n_q - i0);
@@ -114,11 +145,19 @@ void attention_q8(const float* q, int64_t q_stride, const float* k, const float*
     }
     s.q_rows.quantize(s.rows.data(), rows, hd);
     clock.lap("attention: scale and quantize queries");
-    matmul(s.q_rows, kw, s.scores.data());  // [rows, n_k]
+    score_product(s.q_rows, kw, s.scores.data(), ld);  // [rows, ld]
     clock.lap("attention: score product");
-    for (int64_t r = 0; r < rows; ++r) softmax(s.scores.data() + r * n_k, n_k);
+    // softmax_j = e_j / sum_j e_j: the int8 values of e and of e / sum are the same (up to the
+    // rounding of x / scale), so e is quantized and its scales divided by the sum.
+    float inv_sum[kQueryRows];
+    for (int64_t r = 0; r < rows; ++r) {
+      float* p = s.scores.data() + r * ld;
+      inv_sum[r] = 1.0f / exp_minus_max(p, n_k);
+      std::fill(p + n_k, p + ld, 0.0f);
+    }
     clock.lap("attention: softmax");
-    s.probs.quantize(s.scores.data(), rows, n_k);
+    s.probs.quantize(s.scores.data(), rows, ld);
+    for (int64_t r = 0; r < rows; ++r) s.probs.scale_row(r, inv_sum[r]);
     clock.lap("attention: quantize probabilities");
     matmul(s.probs, vw, s.out.data());  // [rows, hd]
     for (int64_t r = 0; r < rows; ++r) std::copy_n(s.out.data() + r * hd, hd, out + (i0 + r) * out_stride);

@@ -59,6 +59,7 @@ KernelTable make_table(Isa isa) {
   t.ops.rmsnorm = rmsnorm_generic;
   t.ops.layernorm = layernorm_generic;
   t.ops.softmax = softmax_generic;
+  t.ops.exp_minus_max = exp_minus_max_generic;
   t.ops.gelu_tanh = gelu_tanh_generic;
   t.ops.gelu_erf = gelu_erf_generic;
   t.ops.silu = silu_generic;

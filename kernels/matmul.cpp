@@ -84,6 +84,12 @@ void QuantizedActivations::quantize(const float* x, int64_t M, int64_t K, Thread
   });
 }
 
+void QuantizedActivations::scale_row(int64_t m, float factor) {
+  if (m < 0 || m >= M_) throw Error("QuantizedActivations::scale_row: row " + std::to_string(m) + " of " + std::to_string(M_));
+  float* d = d_.data() + m * blocks();
+  for (int64_t b = 0; b < blocks(); ++b) d[b] *= factor;
+}
+
 namespace {
 
 bool is_quantized(WeightFormat f) { return f == WeightFormat::Q8_0 || f == WeightFormat::Q4_0; }

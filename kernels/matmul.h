@@ -60,6 +60,8 @@ class QuantizedActivations {
   const int8_t* q() const { return q_.data(); }
   const float* scales() const { return d_.data(); }
   const int32_t* sums() const { return sum_.data(); }
+  // Multiplies row m's block scales by factor > 0 (its int8 values and sums stay as they are).
+  void scale_row(int64_t m, float factor);
 
  private:
   int64_t M_ = 0, K_ = 0;

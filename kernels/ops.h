@@ -28,7 +28,14 @@ void layernorm(const float* x, const float* weight, const float* bias, float* y,
                int64_t dim, float eps);
 // Softmax of one row, in place.
 void softmax(float* x, int64_t n);
-// Elementwise activations, in place over n values.
+// x[i] = e^(x[i] - max x) over one row, in place, returning the sum: the softmax before its
+// division, for attention_q8, whose int8 probabilities are the same for any positive factor, so
+// the division goes into their scales. e^t comes from a degree-6 polynomial of 2^f (relative
+// error about 2e-7 near t = 0 and 5e-6 at t = -87; t below -87 counts as -87), not libm's exp
+// (exp_poly_generic, kernels/ops_generic.h).
+float exp_minus_max(float* x, int64_t n);
+// Elementwise activations, in place over n values. gelu_tanh's SIMD paths take e^t as
+// exp_minus_max does.
 void gelu_tanh(float* x, int64_t n);
 void gelu_erf(float* x, int64_t n);
 void silu(float* x, int64_t n);

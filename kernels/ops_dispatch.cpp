@@ -21,6 +21,7 @@ void layernorm(const float* x, const float* weight, const float* bias, float* y,
   active_ops().layernorm(x, weight, bias, y, rows, dim, eps);
 }
 void softmax(float* x, int64_t n) { active_ops().softmax(x, n); }
+float exp_minus_max(float* x, int64_t n) { return active_ops().exp_minus_max(x, n); }
 void gelu_tanh(float* x, int64_t n) { active_ops().gelu_tanh(x, n); }
 void gelu_erf(float* x, int64_t n) { active_ops().gelu_erf(x, n); }
 void silu(float* x, int64_t n) { active_ops().silu(x, n); }

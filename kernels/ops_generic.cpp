@@ -139,14 +139,26 @@ void softmax_generic(float* x, int64_t n) {
   for (int64_t i = 0; i < n; ++i) x[i] /= sum;
 }
 
+float exp_minus_max_generic(float* x, int64_t n) {
+  float max_v = -std::numeric_limits<float>::infinity();
+  for (int64_t i = 0; i < n; ++i) max_v = std::max(max_v, x[i]);
+  float sum = 0.0f;
+  for (int64_t i = 0; i < n; ++i) {
+    x[i] = exp_poly_generic(x[i] - max_v);
+    sum += x[i];
+  }
+  return sum;
+}
+
 void gelu_tanh_generic(float* x, int64_t n) {
-  // PyTorch's approximate='tanh' formula.
+  // PyTorch's approximate='tanh' formula, 0.5 v (1 + tanh(u)), as v / (1 + e^(-2u)): the same
+  // function, without the cancellation of 1 + tanh(u) for negative u.
   const float kBeta = float(M_SQRT2 * M_2_SQRTPI * 0.5);
   const float kKappa = 0.044715f;
   for (int64_t i = 0; i < n; ++i) {
     const float v = x[i];
     const float inner = kBeta * (v + kKappa * v * v * v);
-    x[i] = 0.5f * v * (1.0f + std::tanh(inner));
+    x[i] = v / (1.0f + std::exp(-2.0f * inner));
   }
 }
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "kernels/ops.h"
+#include "kernels/ops_generic.h"
 #include "kernels/ops_table.h"
 
 namespace taihri::kernels {
@@ -131,10 +132,42 @@ struct SimdOps {
     map(x, n, [&](B v) { return v * B(inv); });
   }
 
+  // exp_poly_generic on a batch.
+  static B exp_poly(B t) {
+    const B x = xsimd::clip(t, B(kExpFloor), B(kExpCeiling)) * B(float(M_LOG2E));
+    const B n = xsimd::nearbyint(x);
+    const B f = x - n;
+    B p(kExp2Taylor[6]);
+    for (int i = 5; i >= 0; --i) p = xsimd::fma(p, f, B(kExp2Taylor[i]));
+    return xsimd::ldexp(p, xsimd::nearbyint_as_int(n));
+  }
+
+  static float exp_minus_max(float* x, int64_t n) {
+    if (n <= 0) return 0.0f;
+    int64_t i = 0;
+    B mv(-std::numeric_limits<float>::infinity());
+    for (; i + W <= n; i += W) mv = xsimd::max(mv, B::load_unaligned(x + i));
+    float max_v = xsimd::reduce_max(mv);
+    for (; i < n; ++i) max_v = std::max(max_v, x[i]);
+    const B mb(max_v);
+    B sb(0.0f);
+    for (i = 0; i + W <= n; i += W) {
+      const B e = exp_poly(B::load_unaligned(x + i) - mb);
+      e.store_unaligned(x + i);
+      sb += e;
+    }
+    float sum = xsimd::reduce_add(sb);
+    for (; i < n; ++i) {
+      x[i] = exp_poly_generic(x[i] - max_v);
+      sum += x[i];
+    }
+    return sum;
+  }
+
   static void gelu_tanh(float* x, int64_t n) {
-    // PyTorch's approximate='tanh' formula.
-    const B beta(float(M_SQRT2 * M_2_SQRTPI * 0.5)), kappa(0.044715f), half(0.5f), one(1.0f);
-    map(x, n, [&](B v) { return half * v * (one + xsimd::tanh(beta * xsimd::fma(kappa * v, v * v, v))); });
+    // As gelu_tanh_generic: v / (1 + e^(-2u)), e^t from exp_poly.
+    const B minus_two_beta(float(-M_SQRT2 * M_2_SQRTPI)), kappa(0.044715f), one(1.0f);
+    map(x, n, [&](B v) { return v / (one + exp_poly(minus_two_beta * xsimd::fma(kappa * v, v * v, v))); });
   }
 
   static void gelu_erf(float* x, int64_t n) {
@@ -534,6 +567,7 @@ struct SimdOps {
     t.rmsnorm = rmsnorm;
     t.layernorm = layernorm;
     t.softmax = softmax;
+    t.exp_minus_max = exp_minus_max;
     t.gelu_tanh = gelu_tanh;
     t.gelu_erf = gelu_erf;
     t.silu = silu;

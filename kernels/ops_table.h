@@ -15,6 +15,7 @@ struct OpsTable {
   void (*rmsnorm)(const float*, const float*, float*, int64_t, int64_t, float) = nullptr;
   void (*layernorm)(const float*, const float*, const float*, float*, int64_t, int64_t, float) = nullptr;
   void (*softmax)(float*, int64_t) = nullptr;
+  float (*exp_minus_max)(float*, int64_t) = nullptr;
   void (*gelu_tanh)(float*, int64_t) = nullptr;
   void (*gelu_erf)(float*, int64_t) = nullptr;
   void (*silu)(float*, int64_t) = nullptr;

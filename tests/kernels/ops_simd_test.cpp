@@ -2,6 +2,7 @@
 // path (paths this CPU lacks are skipped), on lengths that leave vector tails.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -61,6 +62,31 @@ TEST_P(EveryIsa, ElementwiseOps) {
     add_inplace_generic(b.data(), u.data(), n);
     EXPECT_EQ(a, b) << isa_name(isa);
   }
+}
+
+TEST_P(EveryIsa, ExpMinusMaxMatchesItsTwinAndLibm) {
+  const Isa isa = GetParam();
+  for (int64_t n : kLengths) {
+    // Scores of attention's range and far below it: e^t down to the floor, at t = -87.
+    std::vector<float> x = values(size_t(n), uint32_t(n) + 3, 40.0f);
+    if (n > 1) x[1] = x[0] - 200.0f;
+    std::vector<float> a = x, b = x;
+    const float sum_a = exp_minus_max(a.data(), n);
+    const float sum_b = exp_minus_max_generic(b.data(), n);
+    const float max_v = *std::max_element(x.begin(), x.end());
+    double sum_libm = 0.0;
+    for (int64_t i = 0; i < n; ++i) {
+      const double t = std::max(double(x[size_t(i)] - max_v), double(kExpFloor));
+      const double want = std::exp(t);
+      sum_libm += want;
+      ASSERT_NEAR(b[size_t(i)], want, 6e-6 * want) << "generic t=" << t;
+      ASSERT_NEAR(a[size_t(i)], b[size_t(i)], 1e-6f * b[size_t(i)]) << isa_name(isa) << " t=" << t;
+    }
+    EXPECT_NEAR(sum_a, sum_b, 1e-5f * sum_b) << isa_name(isa);
+    EXPECT_NEAR(sum_b, sum_libm, 1e-5 * sum_libm);
+    EXPECT_EQ(*std::max_element(a.begin(), a.end()), 1.0f) << isa_name(isa);
+  }
+  EXPECT_EQ(exp_minus_max(nullptr, 0), 0.0f);
 }
 
 TEST_P(EveryIsa, NormsAndRope) {
