@@ -88,6 +88,14 @@ void register_ops_benchmarks() {
       kernels::QuantizedActivations q;
       timed(st, isa, double(rows * K) * 5, 0, [&] { q.quantize(x.data(), rows, K); });
     });
+    // The q8/q4 schemes' f32 patch embedding: 3,300 patches of 1,536 values to 1,024 at TAIHRI's
+    // frame, a third of them here (one thread's share of two is 1,650).
+    register_op("op_matmul_f32/M:1100/N:1024/K:1536", isa, [isa](benchmark::State& st) {
+      const int64_t M = 1100, N = 1024, K = 1536;
+      const std::vector<float> x = wave(size_t(M * K), 1.0f), w = wave(size_t(N * K), 0.05f), b = wave(size_t(N), 0.1f);
+      std::vector<float> y(size_t(M * N));
+      timed(st, isa, 0, 2.0 * double(M * N * K), [&] { kernels::matmul_f32(x.data(), w.data(), b.data(), y.data(), M, N, K); });
+    });
     for (const char* op : {"gelu_tanh", "gelu_erf", "silu"}) {
       register_op(std::string("op_") + op + "/4194304", isa, [isa, op](benchmark::State& st) {
         const std::vector<float> src = wave(size_t(1) << 22, 4.0f);

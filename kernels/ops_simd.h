@@ -64,6 +64,43 @@ struct SimdOps {
     return s;
   }
 
+  // out[r][c] = dot(a[r], b[c], n) for R x C pairs at once, each summed in dot()'s order (the
+  // same bits): R * C * 2 independent chains where one dot has 2, sharing each load.
+  template <int R, int C, class T>
+  static void dots(const float* const* a, const T* const* b, int64_t n, float (&out)[R][C]) {
+    B acc0[R][C], acc1[R][C];
+    for (int r = 0; r < R; ++r) {
+      for (int c = 0; c < C; ++c) acc0[r][c] = acc1[r][c] = B(0.0f);
+    }
+    int64_t i = 0;
+    for (; i + 2 * W <= n; i += 2 * W) {
+      B b0[C], b1[C];
+      for (int c = 0; c < C; ++c) {
+        b0[c] = load(b[c] + i);
+        b1[c] = load(b[c] + i + W);
+      }
+      for (int r = 0; r < R; ++r) {
+        const B a0 = B::load_unaligned(a[r] + i), a1 = B::load_unaligned(a[r] + i + W);
+        for (int c = 0; c < C; ++c) {
+          acc0[r][c] = xsimd::fma(a0, b0[c], acc0[r][c]);
+          acc1[r][c] = xsimd::fma(a1, b1[c], acc1[r][c]);
+        }
+      }
+    }
+    for (; i + W <= n; i += W) {
+      for (int r = 0; r < R; ++r) {
+        for (int c = 0; c < C; ++c) acc0[r][c] = xsimd::fma(B::load_unaligned(a[r] + i), load(b[c] + i), acc0[r][c]);
+      }
+    }
+    for (int r = 0; r < R; ++r) {
+      for (int c = 0; c < C; ++c) {
+        float s = xsimd::reduce_add(acc0[r][c] + acc1[r][c]);
+        for (int64_t k = i; k < n; ++k) s += a[r][k] * widen(b[c][k]);
+        out[r][c] = s;
+      }
+    }
+  }
+
   static float sum_squares(const float* x, int64_t n) { return dot(x, x, n); }
 
   static void rmsnorm(const float* x, const float* weight, float* y, int64_t rows, int64_t dim, float eps) {
@@ -531,13 +568,40 @@ struct SimdOps {
     }
   }
 
-  // Row-major weights: one weight row against every activation row while it is in L1.
+  // Activation rows per block of the row-major matmuls: a block (256 KB) stays in L2 while every
+  // weight row passes it. Over all rows at once, the patch embedding's 1,650 rows per thread
+  // (10 MB at K = 1,536) came from memory once per weight row.
+  static int64_t row_block(int64_t K) { return std::max<int64_t>(1, (int64_t(256) << 10) / (K * 4)); }
+
+  // Row-major weights: kDotCols weight rows against every activation row of a block while they
+  // are in L1, two activation rows at a time (dots<2, kDotCols>: each x vector loaded from L2
+  // feeds kDotCols chains); the last rows and columns through dot().
+  static constexpr int kDotCols = 4;
   static void matmul_f32(const float* x, const float* w, const float* bias, float* y, int64_t M, int64_t N,
                          int64_t K) {
-    for (int64_t n = 0; n < N; ++n) {
-      for (int64_t m = 0; m < M; ++m) {
-        const float s = dot(x + m * K, w + n * K, K);
-        y[m * N + n] = bias ? s + bias[n] : s;
+    const int64_t rows = row_block(K);
+    auto put = [&](int64_t m, int64_t n, float s) { y[m * N + n] = bias ? s + bias[n] : s; };
+    for (int64_t m0 = 0; m0 < M; m0 += rows) {
+      const int64_t m1 = std::min(M, m0 + rows);
+      int64_t n = 0;
+      for (; n + kDotCols <= N; n += kDotCols) {
+        const float* wr[kDotCols];
+        for (int c = 0; c < kDotCols; ++c) wr[c] = w + (n + c) * K;
+        int64_t m = m0;
+        for (; m + 2 <= m1; m += 2) {
+          const float* xr[2] = {x + m * K, x + (m + 1) * K};
+          float s[2][kDotCols];
+          dots<2, kDotCols>(xr, wr, K, s);
+          for (int r = 0; r < 2; ++r) {
+            for (int c = 0; c < kDotCols; ++c) put(m + r, n + c, s[r][c]);
+          }
+        }
+        for (; m < m1; ++m) {
+          for (int c = 0; c < kDotCols; ++c) put(m, n + c, dot(x + m * K, wr[c], K));
+        }
+      }
+      for (; n < N; ++n) {
+        for (int64_t m = m0; m < m1; ++m) put(m, n, dot(x + m * K, w + n * K, K));
       }
     }
   }
@@ -546,15 +610,19 @@ struct SimdOps {
                            int64_t N, int64_t K) {
     thread_local std::vector<float> row;
     if (row.size() < size_t(K)) row.resize(size_t(K));
-    for (int64_t n = 0; n < N; ++n) {
-      const uint16_t* wr = w + n * K;
-      for (int64_t k = 0; k < K; ++k) {
-        const uint32_t bits = uint32_t(wr[k]) << 16;
-        std::memcpy(&row[size_t(k)], &bits, 4);
-      }
-      for (int64_t m = 0; m < M; ++m) {
-        const float s = dot(x + m * K, row.data(), K);
-        y[m * N + n] = bias ? s + bias[n] : s;
+    const int64_t rows = row_block(K);
+    for (int64_t m0 = 0; m0 < M; m0 += rows) {
+      const int64_t m1 = std::min(M, m0 + rows);
+      for (int64_t n = 0; n < N; ++n) {
+        const uint16_t* wr = w + n * K;
+        for (int64_t k = 0; k < K; ++k) {
+          const uint32_t bits = uint32_t(wr[k]) << 16;
+          std::memcpy(&row[size_t(k)], &bits, 4);
+        }
+        for (int64_t m = m0; m < m1; ++m) {
+          const float s = dot(x + m * K, row.data(), K);
+          y[m * N + n] = bias ? s + bias[n] : s;
+        }
       }
     }
   }

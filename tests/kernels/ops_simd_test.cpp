@@ -237,6 +237,36 @@ TEST_P(EveryIsa, RowMajorMatmuls) {
   expect_close(a, b, 0.0f, tol, "matmul_bf16w", isa);
 }
 
+// The blocked row-major products (several activation and weight rows at a time, blocks of rows
+// that stay in L2) give every output the bits of a one-output call, which is one dot(): shapes
+// with odd rows, a ragged last group of weight rows, K off the vector width, and at K = 3,000
+// several row blocks (the last one short).
+TEST_P(EveryIsa, RowMajorMatmulsGiveEachOutputTheBitsOfOneDot) {
+  const Isa isa = GetParam();
+  struct Shape {
+    int64_t M, N, K;
+  };
+  for (const Shape sh : {Shape{1, 1, 5}, Shape{3, 19, 77}, Shape{45, 9, 3000}}) {
+    const std::vector<float> x = values(size_t(sh.M * sh.K), 21), w = values(size_t(sh.N * sh.K), 22),
+                             bias = values(size_t(sh.N), 23);
+    std::vector<uint16_t> wb(w.size());
+    for (size_t i = 0; i < w.size(); ++i) wb[i] = f32_to_bf16(w[i]);
+    std::vector<float> y(size_t(sh.M * sh.N)), yb(y.size());
+    matmul_f32(x.data(), w.data(), bias.data(), y.data(), sh.M, sh.N, sh.K);
+    matmul_bf16w(x.data(), wb.data(), bias.data(), yb.data(), sh.M, sh.N, sh.K);
+    for (int64_t m = 0; m < sh.M; ++m) {
+      for (int64_t n = 0; n < sh.N; ++n) {
+        float one = 0.0f, one_bf16 = 0.0f;
+        matmul_f32(x.data() + m * sh.K, w.data() + n * sh.K, bias.data() + n, &one, 1, 1, sh.K);
+        matmul_bf16w(x.data() + m * sh.K, wb.data() + n * sh.K, bias.data() + n, &one_bf16, 1, 1, sh.K);
+        ASSERT_EQ(y[size_t(m * sh.N + n)], one) << isa_name(isa) << " f32 " << sh.M << "x" << sh.N << "x" << sh.K
+                                               << " at " << m << "," << n;
+        ASSERT_EQ(yb[size_t(m * sh.N + n)], one_bf16) << isa_name(isa) << " bf16 at " << m << "," << n;
+      }
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Ops, EveryIsa, ::testing::ValuesIn(architecture_isas()),
                          [](const ::testing::TestParamInfo<Isa>& info) { return std::string(isa_name(info.param)); });
 
