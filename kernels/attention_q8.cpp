@@ -42,13 +42,7 @@ PackedWeight pack_q8(const float* src, int64_t stride, int64_t n, int64_t cols, 
 // which at K = head_dim = 64 cost as much as the tile itself.
 void score_product(const QuantizedActivations& q, const PackedWeight& kw, float* scores, int64_t ld) {
   const KernelTable& table = active_kernels();
-  PreparedActivations a;
-  a.rows = q.rows();
-  a.K = q.cols();
-  a.blocks = q.blocks();
-  a.q = q.q();
-  a.d = q.scales();
-  a.sum = q.sums();
+  const PreparedActivations a = prepared_rows(q);
   const int64_t groups = kw.groups();
   for (int64_t g0 = 0; g0 < groups; g0 += kTileGroups) {
     const uint8_t* tile_groups[kTileGroups];

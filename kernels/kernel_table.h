@@ -7,6 +7,7 @@
 
 #include "kernels/dispatch.h"
 #include "kernels/formats.h"
+#include "kernels/matmul.h"
 #include "kernels/ops_table.h"
 
 namespace taihri::kernels {
@@ -22,6 +23,18 @@ struct PreparedActivations {
   const int32_t* sum = nullptr;
   const uint32_t* x_bf16_pairs = nullptr;  // [rows, ceil(K/2)], {bf16 x[2i], bf16 x[2i+1]}
 };
+
+// Quantized activations as the q8_0/q4_0 tiles read them.
+inline PreparedActivations prepared_rows(const QuantizedActivations& x) {
+  PreparedActivations a;
+  a.rows = x.rows();
+  a.K = x.cols();
+  a.blocks = x.blocks();
+  a.q = x.q();
+  a.d = x.scales();
+  a.sum = x.sums();
+  return a;
+}
 
 // Computes out[m, g*16 + r] for m < mr (<= kTileRows) and g < ng (<= kTileGroups, or
 // <= kGemvGroups when mr == 1) over the full K: rows m0.. of the activations against packed

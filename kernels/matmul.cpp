@@ -281,14 +281,7 @@ PreparedActivations prepared(const QuantizedActivations& x, const PackedWeight& 
                 format_name(w.format()));
   }
   check_cols(x.cols(), w);
-  PreparedActivations a;
-  a.rows = x.rows();
-  a.K = x.cols();
-  a.blocks = x.blocks();
-  a.q = x.q();
-  a.d = x.scales();
-  a.sum = x.sums();
-  return a;
+  return prepared_rows(x);
 }
 
 // f32 activations for an f32 or bf16 weight (the vdpbf16ps path reads them as bf16 pairs, made

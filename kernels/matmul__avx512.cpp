@@ -150,24 +150,22 @@ __m512 reduce_each_of_16(const __m512* v, Op op) {
 // results), and each block's sum from one reduction of sixteen.
 void quantize_blocks(const float* x, int64_t K, int64_t b0, int n, int8_t* q, float* d, int32_t* sum) {
   const __m512 sign_off = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
-  // Only the row's last block can be short.
+  // Block b's two vectors, zero past the row's end (only its last block can be short) and for
+  // b >= n.
   const bool full = (b0 + n) * kQBlock <= K;
-  auto masks = [&](int b, __mmask16& m0, __mmask16& m1) {
-    const int64_t len = full ? kQBlock : std::min(kQBlock, K - (b0 + b) * kQBlock);
-    m0 = len >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << len) - 1);
-    m1 = len >= 32 ? __mmask16(0xFFFF) : len > 16 ? __mmask16((1u << (len - 16)) - 1) : 0;
+  auto load_block = [&](int b, __m512& lo, __m512& hi) {
+    const int64_t len = b >= n ? 0 : full ? kQBlock : std::min(kQBlock, K - (b0 + b) * kQBlock);
+    const __mmask16 m0 = len >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << len) - 1);
+    const __mmask16 m1 = len >= 32 ? __mmask16(0xFFFF) : len > 16 ? __mmask16((1u << (len - 16)) - 1) : 0;
+    const float* xb = b >= n ? x : x + (b0 + b) * kQBlock;
+    lo = _mm512_maskz_loadu_ps(m0, xb);
+    hi = _mm512_maskz_loadu_ps(m1, xb + 16);
   };
   __m512 amax[16];
   for (int b = 0; b < 16; ++b) {
-    if (b >= n) {
-      amax[b] = _mm512_setzero_ps();
-      continue;
-    }
-    __mmask16 m0, m1;
-    masks(b, m0, m1);
-    const float* xb = x + (b0 + b) * kQBlock;
-    amax[b] = _mm512_max_ps(_mm512_and_ps(_mm512_maskz_loadu_ps(m0, xb), sign_off),
-                            _mm512_and_ps(_mm512_maskz_loadu_ps(m1, xb + 16), sign_off));
+    __m512 lo, hi;
+    load_block(b, lo, hi);
+    amax[b] = _mm512_max_ps(_mm512_and_ps(lo, sign_off), _mm512_and_ps(hi, sign_off));
   }
   const __m512 block_max = reduce_each_of_16(amax, [](__m512 a, __m512 b) { return _mm512_max_ps(a, b); });
   const __m512 scale = _mm512_div_ps(block_max, _mm512_set1_ps(127.0f));
@@ -182,12 +180,11 @@ void quantize_blocks(const float* x, int64_t K, int64_t b0, int n, int8_t* q, fl
       block_sum[b] = _mm512_setzero_ps();
       continue;
     }
-    __mmask16 m0, m1;
-    masks(b, m0, m1);
-    const float* xb = x + (b0 + b) * kQBlock;
+    __m512 lo, hi;
+    load_block(b, lo, hi);
     const __m512 s = _mm512_set1_ps(inv[b]);
-    const __m512i q0 = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m0, xb), s));
-    const __m512i q1 = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m1, xb + 16), s));
+    const __m512i q0 = _mm512_cvtps_epi32(_mm512_mul_ps(lo, s));
+    const __m512i q1 = _mm512_cvtps_epi32(_mm512_mul_ps(hi, s));
     int8_t* qb = q + (b0 + b) * kQBlock;
     _mm_storeu_si128(reinterpret_cast<__m128i*>(qb), _mm512_cvtepi32_epi8(q0));
     _mm_storeu_si128(reinterpret_cast<__m128i*>(qb + 16), _mm512_cvtepi32_epi8(q1));
