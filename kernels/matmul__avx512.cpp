@@ -150,21 +150,20 @@ __m512 reduce_each_of_16(const __m512* v, Op op) {
 // results), and each block's sum from one reduction of sixteen.
 void quantize_blocks(const float* x, int64_t K, int64_t b0, int n, int8_t* q, float* d, int32_t* sum) {
   const __m512 sign_off = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
-  // Block b's two vectors, zero past the row's end (only its last block can be short) and for
-  // b >= n.
+  // Block b's two vectors (b < n), zero past the row's end: only its last block can be short.
   const bool full = (b0 + n) * kQBlock <= K;
   auto load_block = [&](int b, __m512& lo, __m512& hi) {
-    const int64_t len = b >= n ? 0 : full ? kQBlock : std::min(kQBlock, K - (b0 + b) * kQBlock);
+    const float* xb = x + (b0 + b) * kQBlock;
+    const int64_t len = full ? kQBlock : std::min(kQBlock, K - (b0 + b) * kQBlock);
     const __mmask16 m0 = len >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << len) - 1);
     const __mmask16 m1 = len >= 32 ? __mmask16(0xFFFF) : len > 16 ? __mmask16((1u << (len - 16)) - 1) : 0;
-    const float* xb = b >= n ? x : x + (b0 + b) * kQBlock;
     lo = _mm512_maskz_loadu_ps(m0, xb);
     hi = _mm512_maskz_loadu_ps(m1, xb + 16);
   };
   __m512 amax[16];
   for (int b = 0; b < 16; ++b) {
-    __m512 lo, hi;
-    load_block(b, lo, hi);
+    __m512 lo = _mm512_setzero_ps(), hi = lo;
+    if (b < n) load_block(b, lo, hi);
     amax[b] = _mm512_max_ps(_mm512_and_ps(lo, sign_off), _mm512_and_ps(hi, sign_off));
   }
   const __m512 block_max = reduce_each_of_16(amax, [](__m512 a, __m512 b) { return _mm512_max_ps(a, b); });
