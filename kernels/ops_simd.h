@@ -50,22 +50,9 @@ struct SimdOps {
     }
   }
 
-  template <class T>
-  static float dot(const float* a, const T* b, int64_t n) {
-    B acc0(0.0f), acc1(0.0f);
-    int64_t i = 0;
-    for (; i + 2 * W <= n; i += 2 * W) {
-      acc0 = xsimd::fma(B::load_unaligned(a + i), load(b + i), acc0);
-      acc1 = xsimd::fma(B::load_unaligned(a + i + W), load(b + i + W), acc1);
-    }
-    for (; i + W <= n; i += W) acc0 = xsimd::fma(B::load_unaligned(a + i), load(b + i), acc0);
-    float s = xsimd::reduce_add(acc0 + acc1);
-    for (; i < n; ++i) s += a[i] * widen(b[i]);
-    return s;
-  }
-
-  // out[r][c] = dot(a[r], b[c], n) for R x C pairs at once, each summed in dot()'s order (the
-  // same bits): R * C * 2 independent chains where one dot has 2, sharing each load.
+  // out[r][c] = a[r]·b[c] over n for R x C pairs at once, each summed in one order whatever R
+  // and C (two vector chains, then the tail): R * C * 2 independent chains sharing each load,
+  // and dot() is the 1 x 1 case, so a blocked product gives each output a single dot's bits.
   template <int R, int C, class T>
   static void dots(const float* const* a, const T* const* b, int64_t n, float (&out)[R][C]) {
     B acc0[R][C], acc1[R][C];
@@ -99,6 +86,13 @@ struct SimdOps {
         out[r][c] = s;
       }
     }
+  }
+
+  template <class T>
+  static float dot(const float* a, const T* b, int64_t n) {
+    float s[1][1];
+    dots<1, 1>(&a, &b, n, s);
+    return s[0][0];
   }
 
   static float sum_squares(const float* x, int64_t n) { return dot(x, x, n); }
